@@ -1,0 +1,122 @@
+//! The archive folder and its SQLite catalogue.
+//!
+//! An archive is a folder with `catalogue.sqlite` (WAL journal, foreign keys on, a busy
+//! timeout so a TUI and a batch run can share it), `scans/` (imported originals, never
+//! modified, stored under their sha256) and `figures/`. The schema is the ordered list of SQL
+//! migrations in `schema/`, compiled into the binary, applied when an archive is opened and
+//! recorded in `schema_migrations` (and in `PRAGMA user_version`). A catalogue written by a
+//! newer schema than this binary knows is refused and left untouched.
+//!
+//! This module knows records and SQL, never geometry.
+
+pub mod records;
+mod store;
+
+pub use records::*;
+pub use store::{
+    Archive, Change, FindColumn, NewScan, insert_scan, upsert_find, upsert_find_change,
+};
+
+use std::path::PathBuf;
+
+/// The catalogue's file name inside an archive folder.
+pub const CATALOGUE_FILE: &str = "catalogue.sqlite";
+/// Folder of imported originals inside an archive.
+pub const SCANS_DIR: &str = "scans";
+/// Folder of figures inside an archive.
+pub const FIGURES_DIR: &str = "figures";
+
+/// One schema migration: its version (1-based, in order), name and SQL text.
+#[derive(Debug, Clone, Copy)]
+pub struct Migration {
+    pub version: u32,
+    pub name: &'static str,
+    pub sql: &'static str,
+}
+
+/// The schema migrations this binary knows, in order.
+pub const MIGRATIONS: &[Migration] = &[
+    Migration {
+        version: 1,
+        name: "0001_initial",
+        sql: include_str!("../../schema/0001_initial.sql"),
+    },
+    Migration {
+        version: 2,
+        name: "0002_list_indexes_and_history",
+        sql: include_str!("../../schema/0002_list_indexes_and_history.sql"),
+    },
+];
+
+/// The newest schema version this binary knows.
+pub fn schema_version() -> u32 {
+    MIGRATIONS.last().map_or(0, |m| m.version)
+}
+
+/// Errors of the catalogue.
+#[derive(Debug, thiserror::Error)]
+pub enum CatalogueError {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: catalogue error: {source}", path.display())]
+    Sqlite {
+        path: PathBuf,
+        #[source]
+        source: rusqlite::Error,
+    },
+    #[error(
+        "{}: not a sherd archive (no {CATALOGUE_FILE}); create one with `sherd init {}`",
+        path.display(), path.display()
+    )]
+    NotAnArchive { path: PathBuf },
+    #[error("{}: already holds a sherd archive", path.display())]
+    AlreadyAnArchive { path: PathBuf },
+    #[error(
+        "{}: the catalogue has schema version {found}, newer than the {known} this sherd {} knows; \
+         it was left untouched: use a newer sherd",
+        path.display(), crate::VERSION
+    )]
+    NewerSchema {
+        path: PathBuf,
+        found: u32,
+        known: u32,
+    },
+    #[error(
+        "{}: migration {name} recorded in the catalogue differs from this sherd's ({detail})",
+        path.display()
+    )]
+    MigrationMismatch {
+        path: PathBuf,
+        name: String,
+        detail: String,
+    },
+    #[error("no find `{key}` in the catalogue (give an id or an inventory number)")]
+    NoSuchFind { key: String },
+    #[error("inventory number `{inventory_no}` is already used by find {id}")]
+    DuplicateInventory { inventory_no: String, id: i64 },
+    #[error("invalid value: {0}")]
+    Invalid(String),
+}
+
+pub type Result<T, E = CatalogueError> = std::result::Result<T, E>;
+
+/// sha256 of a migration's text, lowercase hex (recorded to detect edited migrations).
+pub(crate) fn sql_sha256(sql: &str) -> String {
+    use sha2::{Digest, Sha256};
+    hex(&Sha256::digest(sql.as_bytes()))
+}
+
+/// Lowercase hex of bytes.
+pub fn hex(bytes: &[u8]) -> String {
+    const DIGITS: &[u8; 16] = b"0123456789abcdef";
+    let mut s = String::with_capacity(bytes.len() * 2);
+    for b in bytes {
+        s.push(DIGITS[(b >> 4) as usize] as char);
+        s.push(DIGITS[(b & 15) as usize] as char);
+    }
+    s
+}

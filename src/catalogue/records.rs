@@ -1,0 +1,188 @@
+//! Plain records read from and written to the catalogue.
+
+use serde::{Deserialize, Serialize};
+
+/// The descriptive metadata of a find (what a manifest row or an edit form holds).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FindMeta {
+    pub inventory_no: String,
+    pub site: Option<String>,
+    pub context: Option<String>,
+    pub period: Option<String>,
+    pub material: Option<String>,
+    pub object_type: Option<String>,
+    pub description: Option<String>,
+    /// Free attributes (extra manifest columns), in column order.
+    pub attributes: Vec<(String, String)>,
+}
+
+/// A scan file recorded in the catalogue.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScanRecord {
+    pub id: i64,
+    pub find_id: i64,
+    /// Path of the imported original, relative to the archive folder.
+    pub file: String,
+    /// The file name the original had when it was imported.
+    pub original_name: String,
+    pub format: String,
+    pub sha256: String,
+    pub bytes: u64,
+    pub units: String,
+    pub units_guessed: bool,
+    pub vertices: u64,
+    pub faces: u64,
+    pub point_cloud: bool,
+    pub bbox_min_mm: [f64; 3],
+    pub bbox_max_mm: [f64; 3],
+    pub surface_area_mm2: Option<f64>,
+    pub volume_mm3: Option<f64>,
+    pub watertight: bool,
+    pub boundary_loops: u64,
+    pub components: u64,
+    pub warnings: Vec<String>,
+    /// RFC 3339 time of import (UTC).
+    pub imported_at: String,
+}
+
+/// State of a find's processing, as shown in lists.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FindState {
+    /// No scan recorded.
+    NoScan,
+    /// A scan is recorded, nothing is measured yet.
+    Imported,
+    /// Measurements exist.
+    Measured,
+    /// The last job on it failed.
+    Failed,
+}
+
+impl FindState {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FindState::NoScan => "no scan",
+            FindState::Imported => "imported",
+            FindState::Measured => "measured",
+            FindState::Failed => "failed",
+        }
+    }
+}
+
+/// One row of the finds list.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FindSummary {
+    pub id: i64,
+    pub inventory_no: String,
+    pub site: Option<String>,
+    pub period: Option<String>,
+    pub object_type: Option<String>,
+    /// The assigned type (classification), if any.
+    pub type_name: Option<String>,
+    /// Triangles of the current scan (0 for a point cloud or no scan).
+    pub triangles: Option<u64>,
+    pub state: FindState,
+    /// Number of warnings on the current scan (guessed units, open surface, ...).
+    pub warnings: u32,
+}
+
+/// A measured quantity with its provenance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Measurement {
+    pub quantity: String,
+    pub value: f64,
+    pub unit: String,
+    pub uncertainty: Option<f64>,
+    pub method: String,
+    pub parameters: serde_json::Value,
+    pub software_version: String,
+    pub input_sha256: String,
+    pub created_at: String,
+}
+
+/// A figure file recorded in the catalogue.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FigureRecord {
+    pub id: i64,
+    pub kind: String,
+    pub style: Option<String>,
+    pub file: String,
+    pub sha256: String,
+    pub bytes: u64,
+    pub px_per_mm: Option<f64>,
+    pub parameters: serde_json::Value,
+    pub created_at: String,
+}
+
+/// Everything the detail view shows about one find.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FindDetail {
+    pub id: i64,
+    pub meta: FindMeta,
+    pub created_at: String,
+    pub updated_at: String,
+    /// Scans of the find, the current (latest) one first.
+    pub scans: Vec<ScanRecord>,
+    pub measurements: Vec<Measurement>,
+    pub figures: Vec<FigureRecord>,
+    pub type_name: Option<String>,
+    pub state: FindState,
+}
+
+/// Filters for listing finds. Empty fields match everything; text filters match
+/// case-insensitively as substrings; `text` searches every descriptive field.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FindFilter {
+    pub site: Option<String>,
+    pub period: Option<String>,
+    pub object_type: Option<String>,
+    pub type_name: Option<String>,
+    pub text: Option<String>,
+}
+
+/// Column the finds list is sorted by.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SortKey {
+    #[default]
+    InventoryNo,
+    Site,
+    Period,
+    ObjectType,
+    TypeName,
+    Triangles,
+    State,
+}
+
+impl SortKey {
+    /// All keys, in the order the TUI cycles through them.
+    pub const ALL: [SortKey; 7] = [
+        SortKey::InventoryNo,
+        SortKey::Site,
+        SortKey::Period,
+        SortKey::ObjectType,
+        SortKey::TypeName,
+        SortKey::Triangles,
+        SortKey::State,
+    ];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            SortKey::InventoryNo => "inventory no.",
+            SortKey::Site => "site",
+            SortKey::Period => "period",
+            SortKey::ObjectType => "object type",
+            SortKey::TypeName => "type",
+            SortKey::Triangles => "triangles",
+            SortKey::State => "state",
+        }
+    }
+}
+
+/// Sort order of the finds list.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FindSort {
+    pub key: SortKey,
+    pub descending: bool,
+}

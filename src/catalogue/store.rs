@@ -1,0 +1,814 @@
+//! The SQLite store: opening, migrating and querying an archive's catalogue.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use rusqlite::{Connection, OpenFlags, OptionalExtension, Transaction, params};
+
+use super::records::*;
+use super::{
+    CATALOGUE_FILE, CatalogueError, FIGURES_DIR, MIGRATIONS, Result, SCANS_DIR, schema_version,
+    sql_sha256,
+};
+
+/// An open archive: its folder and a connection to its catalogue.
+pub struct Archive {
+    root: PathBuf,
+    db_path: PathBuf,
+    conn: Connection,
+}
+
+/// A scan to record (the statistics come from the reader, the file from the import).
+#[derive(Debug, Clone)]
+pub struct NewScan {
+    pub file: String,
+    pub original_name: String,
+    pub original_path: Option<String>,
+    pub format: String,
+    pub sha256: String,
+    pub bytes: u64,
+    pub units: String,
+    pub units_guessed: bool,
+    pub vertices: u64,
+    pub faces: u64,
+    pub point_cloud: bool,
+    pub bbox_min_mm: [f64; 3],
+    pub bbox_max_mm: [f64; 3],
+    pub surface_area_mm2: Option<f64>,
+    pub volume_mm3: Option<f64>,
+    pub watertight: bool,
+    pub boundary_loops: u64,
+    pub components: u64,
+    pub non_manifold_edges: u64,
+    pub degenerate_faces: u64,
+    pub mean_edge_mm: Option<f64>,
+    pub warnings: Vec<String>,
+}
+
+/// Join condition selecting the latest scan `ls` of each find `f`.
+const LATEST_SCAN_ON: &str =
+    "ls.id = (SELECT max(s2.id) FROM scans s2 WHERE s2.find_id = f.id)";
+
+const STATE_SQL: &str = "CASE \
+    WHEN (SELECT state FROM jobs j WHERE j.find_id = f.id ORDER BY j.id DESC LIMIT 1) = 'failed' THEN 3 \
+    WHEN EXISTS (SELECT 1 FROM measurements m WHERE m.find_id = f.id) THEN 2 \
+    WHEN EXISTS (SELECT 1 FROM scans s WHERE s.find_id = f.id) THEN 1 \
+    ELSE 0 END";
+
+fn state_from_code(code: i64) -> FindState {
+    match code {
+        1 => FindState::Imported,
+        2 => FindState::Measured,
+        3 => FindState::Failed,
+        _ => FindState::NoScan,
+    }
+}
+
+impl Archive {
+    /// Create a new, empty archive in `dir` (created if missing; it must not hold one yet).
+    pub fn init(dir: &Path) -> Result<Archive> {
+        let db_path = dir.join(CATALOGUE_FILE);
+        if db_path.exists() {
+            return Err(CatalogueError::AlreadyAnArchive {
+                path: dir.to_path_buf(),
+            });
+        }
+        for sub in [dir.to_path_buf(), dir.join(SCANS_DIR), dir.join(FIGURES_DIR)] {
+            std::fs::create_dir_all(&sub).map_err(|source| CatalogueError::Io {
+                path: sub.clone(),
+                source,
+            })?;
+        }
+        Self::open_inner(dir, true, schema_version())
+    }
+
+    /// Open an existing archive, applying pending migrations.
+    pub fn open(dir: &Path) -> Result<Archive> {
+        if !dir.join(CATALOGUE_FILE).is_file() {
+            return Err(CatalogueError::NotAnArchive {
+                path: dir.to_path_buf(),
+            });
+        }
+        Self::open_inner(dir, false, schema_version())
+    }
+
+    /// Open (or create) an archive applying migrations only up to `version`.
+    /// For tests of schema upgrades; everything else uses [`Archive::open`].
+    #[doc(hidden)]
+    pub fn open_at_version(dir: &Path, version: u32) -> Result<Archive> {
+        for sub in [dir.to_path_buf(), dir.join(SCANS_DIR), dir.join(FIGURES_DIR)] {
+            std::fs::create_dir_all(&sub).map_err(|source| CatalogueError::Io {
+                path: sub.clone(),
+                source,
+            })?;
+        }
+        Self::open_inner(dir, true, version)
+    }
+
+    fn open_inner(dir: &Path, create: bool, target: u32) -> Result<Archive> {
+        let db_path = dir.join(CATALOGUE_FILE);
+        let sql_err = |source| CatalogueError::Sqlite {
+            path: db_path.clone(),
+            source,
+        };
+        let mut flags = OpenFlags::SQLITE_OPEN_READ_WRITE | OpenFlags::SQLITE_OPEN_NO_MUTEX;
+        if create {
+            flags |= OpenFlags::SQLITE_OPEN_CREATE;
+        }
+        let conn = Connection::open_with_flags(&db_path, flags).map_err(sql_err)?;
+        conn.busy_timeout(Duration::from_secs(30))
+            .map_err(sql_err)?;
+        // Refuse a newer schema before changing anything (even the journal mode).
+        let found: u32 = conn
+            .query_row("PRAGMA user_version", [], |r| r.get(0))
+            .map_err(sql_err)?;
+        if found > schema_version() {
+            return Err(CatalogueError::NewerSchema {
+                path: db_path.clone(),
+                found,
+                known: schema_version(),
+            });
+        }
+        conn.pragma_update(None, "journal_mode", "WAL")
+            .map_err(sql_err)?;
+        conn.pragma_update(None, "foreign_keys", "ON")
+            .map_err(sql_err)?;
+        conn.pragma_update(None, "synchronous", "NORMAL")
+            .map_err(sql_err)?;
+        let mut archive = Archive {
+            root: dir.to_path_buf(),
+            db_path: db_path.clone(),
+            conn,
+        };
+        archive.migrate(target)?;
+        Ok(archive)
+    }
+
+    fn sql_err(&self) -> impl Fn(rusqlite::Error) -> CatalogueError + '_ {
+        move |source| CatalogueError::Sqlite {
+            path: self.db_path.clone(),
+            source,
+        }
+    }
+
+    /// Apply the migrations after the recorded version, up to `target`, each in its own
+    /// immediate transaction (so two processes opening one archive never both migrate).
+    fn migrate(&mut self, target: u32) -> Result<()> {
+        let db_path = self.db_path.clone();
+        let err = |source| CatalogueError::Sqlite {
+            path: db_path.clone(),
+            source,
+        };
+        self.conn
+            .execute_batch(
+                "CREATE TABLE IF NOT EXISTS schema_migrations (
+                    version    INTEGER PRIMARY KEY,
+                    name       TEXT NOT NULL,
+                    sha256     TEXT NOT NULL,
+                    applied_at TEXT NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))
+                 );",
+            )
+            .map_err(err)?;
+        for m in MIGRATIONS.iter().filter(|m| m.version <= target) {
+            let tx = self
+                .conn
+                .transaction_with_behavior(rusqlite::TransactionBehavior::Immediate)
+                .map_err(err)?;
+            let recorded: Option<(String, String)> = tx
+                .query_row(
+                    "SELECT name, sha256 FROM schema_migrations WHERE version = ?1",
+                    [m.version],
+                    |r| Ok((r.get(0)?, r.get(1)?)),
+                )
+                .optional()
+                .map_err(err)?;
+            let sha = sql_sha256(m.sql);
+            match recorded {
+                Some((name, recorded_sha)) => {
+                    if name != m.name || recorded_sha != sha {
+                        return Err(CatalogueError::MigrationMismatch {
+                            path: db_path.clone(),
+                            name: m.name.to_string(),
+                            detail: format!(
+                                "recorded as {name} with sha256 {recorded_sha}, known with {sha}"
+                            ),
+                        });
+                    }
+                }
+                None => {
+                    tx.execute_batch(m.sql).map_err(err)?;
+                    tx.execute(
+                        "INSERT INTO schema_migrations (version, name, sha256) VALUES (?1, ?2, ?3)",
+                        params![m.version, m.name, sha],
+                    )
+                    .map_err(err)?;
+                    tx.pragma_update(None, "user_version", m.version)
+                        .map_err(err)?;
+                }
+            }
+            tx.commit().map_err(err)?;
+        }
+        Ok(())
+    }
+
+    /// The archive folder.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// The catalogue file.
+    pub fn db_path(&self) -> &Path {
+        &self.db_path
+    }
+
+    /// The schema version of the open catalogue.
+    pub fn current_schema_version(&self) -> Result<u32> {
+        self.conn
+            .query_row("PRAGMA user_version", [], |r| r.get(0))
+            .map_err(self.sql_err())
+    }
+
+    /// Names of the applied migrations, in order.
+    pub fn applied_migrations(&self) -> Result<Vec<(u32, String, String)>> {
+        let mut st = self
+            .conn
+            .prepare("SELECT version, name, applied_at FROM schema_migrations ORDER BY version")
+            .map_err(self.sql_err())?;
+        let rows = st
+            .query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+            .map_err(self.sql_err())?;
+        rows.collect::<std::result::Result<_, _>>()
+            .map_err(self.sql_err())
+    }
+
+    /// The underlying connection (for modules that add their own tables' queries).
+    pub fn connection(&self) -> &Connection {
+        &self.conn
+    }
+
+    /// Run `f` inside one immediate transaction; it commits only when `f` returns `Ok`.
+    pub fn transaction<T, E>(
+        &mut self,
+        f: impl FnOnce(&Transaction<'_>) -> std::result::Result<T, E>,
+    ) -> std::result::Result<T, E>
+    where
+        E: From<CatalogueError>,
+    {
+        let db_path = self.db_path.clone();
+        let err = |source| CatalogueError::Sqlite {
+            path: db_path.clone(),
+            source,
+        };
+        let tx = self
+            .conn
+            .transaction_with_behavior(rusqlite::TransactionBehavior::Immediate)
+            .map_err(err)?;
+        let out = f(&tx)?;
+        tx.commit().map_err(err)?;
+        Ok(out)
+    }
+
+    /// Resolve an id (digits) or an inventory number to a find id.
+    pub fn resolve(&self, key: &str) -> Result<i64> {
+        let by_inv: Option<i64> = self
+            .conn
+            .query_row(
+                "SELECT id FROM finds WHERE inventory_no = ?1",
+                [key.trim()],
+                |r| r.get(0),
+            )
+            .optional()
+            .map_err(self.sql_err())?;
+        if let Some(id) = by_inv {
+            return Ok(id);
+        }
+        if let Ok(id) = key.trim().parse::<i64>() {
+            let exists: Option<i64> = self
+                .conn
+                .query_row("SELECT id FROM finds WHERE id = ?1", [id], |r| r.get(0))
+                .optional()
+                .map_err(self.sql_err())?;
+            if let Some(id) = exists {
+                return Ok(id);
+            }
+        }
+        Err(CatalogueError::NoSuchFind {
+            key: key.to_string(),
+        })
+    }
+
+    /// Number of finds matching `filter`.
+    pub fn count_finds(&self, filter: &FindFilter) -> Result<u64> {
+        let (cond, args) = filter_sql(filter);
+        let sql = format!("SELECT count(*) FROM finds f WHERE {cond}");
+        let n: i64 = self
+            .conn
+            .query_row(&sql, rusqlite::params_from_iter(args.iter()), |r| r.get(0))
+            .map_err(self.sql_err())?;
+        Ok(n.max(0) as u64)
+    }
+
+    /// One page of the finds list (`offset`, at most `limit` rows), filtered and sorted.
+    pub fn list_finds(
+        &self,
+        filter: &FindFilter,
+        sort: FindSort,
+        offset: u64,
+        limit: u64,
+    ) -> Result<Vec<FindSummary>> {
+        let (cond, args) = filter_sql(filter);
+        let order = match sort.key {
+            SortKey::InventoryNo => "f.inventory_no COLLATE NOCASE",
+            SortKey::Site => "f.site COLLATE NOCASE",
+            SortKey::Period => "f.period COLLATE NOCASE",
+            SortKey::ObjectType => "f.object_type COLLATE NOCASE",
+            SortKey::TypeName => "type_name COLLATE NOCASE",
+            SortKey::Triangles => "triangles",
+            SortKey::State => "state",
+        };
+        let dir = if sort.descending { "DESC" } else { "ASC" };
+        let sql = format!(
+            "SELECT f.id, f.inventory_no, f.site, f.period, f.object_type,
+                    (SELECT t.name FROM type_assignments a JOIN types t ON t.id = a.type_id
+                      WHERE a.find_id = f.id) AS type_name,
+                    ls.faces AS triangles,
+                    {STATE_SQL} AS state,
+                    coalesce(json_array_length(ls.warnings), 0) AS warnings
+               FROM finds f LEFT JOIN scans ls ON {LATEST_SCAN_ON}
+              WHERE {cond}
+              ORDER BY {order} {dir}, f.inventory_no COLLATE NOCASE {dir}, f.id {dir}
+              LIMIT {limit} OFFSET {offset}"
+        );
+        let mut st = self.conn.prepare(&sql).map_err(self.sql_err())?;
+        let rows = st
+            .query_map(rusqlite::params_from_iter(args.iter()), |r| {
+                Ok(FindSummary {
+                    id: r.get(0)?,
+                    inventory_no: r.get(1)?,
+                    site: r.get(2)?,
+                    period: r.get(3)?,
+                    object_type: r.get(4)?,
+                    type_name: r.get(5)?,
+                    triangles: r.get::<_, Option<i64>>(6)?.map(|v| v.max(0) as u64),
+                    state: state_from_code(r.get(7)?),
+                    warnings: r.get::<_, i64>(8)?.clamp(0, u32::MAX as i64) as u32,
+                })
+            })
+            .map_err(self.sql_err())?;
+        rows.collect::<std::result::Result<_, _>>()
+            .map_err(self.sql_err())
+    }
+
+    /// Everything recorded about one find.
+    pub fn find_detail(&self, id: i64) -> Result<FindDetail> {
+        let err = self.sql_err();
+        let row = self
+            .conn
+            .query_row(
+                &format!(
+                    "SELECT inventory_no, site, context, period, material, object_type,
+                            description, attributes, created_at, updated_at, {STATE_SQL}
+                       FROM finds f WHERE id = ?1"
+                ),
+                [id],
+                |r| {
+                    Ok((
+                        FindMeta {
+                            inventory_no: r.get(0)?,
+                            site: r.get(1)?,
+                            context: r.get(2)?,
+                            period: r.get(3)?,
+                            material: r.get(4)?,
+                            object_type: r.get(5)?,
+                            description: r.get(6)?,
+                            attributes: parse_attributes(&r.get::<_, String>(7)?),
+                        },
+                        r.get::<_, String>(8)?,
+                        r.get::<_, String>(9)?,
+                        r.get::<_, i64>(10)?,
+                    ))
+                },
+            )
+            .optional()
+            .map_err(&err)?;
+        let Some((meta, created_at, updated_at, state)) = row else {
+            return Err(CatalogueError::NoSuchFind {
+                key: id.to_string(),
+            });
+        };
+        let scans = self.scans_of(id)?;
+        let mut st = self
+            .conn
+            .prepare(
+                "SELECT quantity, value, unit, uncertainty, method, parameters, software_version,
+                        input_sha256, created_at
+                   FROM measurements WHERE find_id = ?1 ORDER BY quantity, id",
+            )
+            .map_err(&err)?;
+        let measurements = st
+            .query_map([id], |r| {
+                Ok(Measurement {
+                    quantity: r.get(0)?,
+                    value: r.get(1)?,
+                    unit: r.get(2)?,
+                    uncertainty: r.get(3)?,
+                    method: r.get(4)?,
+                    parameters: parse_json(&r.get::<_, String>(5)?),
+                    software_version: r.get(6)?,
+                    input_sha256: r.get(7)?,
+                    created_at: r.get(8)?,
+                })
+            })
+            .map_err(&err)?
+            .collect::<std::result::Result<Vec<_>, _>>()
+            .map_err(&err)?;
+        let mut st = self
+            .conn
+            .prepare(
+                "SELECT id, kind, style, file, sha256, bytes, px_per_mm, parameters, created_at
+                   FROM figures WHERE find_id = ?1 ORDER BY id",
+            )
+            .map_err(&err)?;
+        let figures = st
+            .query_map([id], |r| {
+                Ok(FigureRecord {
+                    id: r.get(0)?,
+                    kind: r.get(1)?,
+                    style: r.get(2)?,
+                    file: r.get(3)?,
+                    sha256: r.get(4)?,
+                    bytes: r.get::<_, i64>(5)?.max(0) as u64,
+                    px_per_mm: r.get(6)?,
+                    parameters: parse_json(&r.get::<_, String>(7)?),
+                    created_at: r.get(8)?,
+                })
+            })
+            .map_err(&err)?
+            .collect::<std::result::Result<Vec<_>, _>>()
+            .map_err(&err)?;
+        let type_name: Option<String> = self
+            .conn
+            .query_row(
+                "SELECT t.name FROM type_assignments a JOIN types t ON t.id = a.type_id
+                  WHERE a.find_id = ?1",
+                [id],
+                |r| r.get(0),
+            )
+            .optional()
+            .map_err(&err)?;
+        Ok(FindDetail {
+            id,
+            meta,
+            created_at,
+            updated_at,
+            scans,
+            measurements,
+            figures,
+            type_name,
+            state: state_from_code(state),
+        })
+    }
+
+    /// Scans of a find, the latest first.
+    pub fn scans_of(&self, find_id: i64) -> Result<Vec<ScanRecord>> {
+        let err = self.sql_err();
+        let mut st = self
+            .conn
+            .prepare(
+                "SELECT id, find_id, file, original_name, format, sha256, bytes, units,
+                        units_guessed, vertices, faces, point_cloud,
+                        bbox_min_x_mm, bbox_min_y_mm, bbox_min_z_mm,
+                        bbox_max_x_mm, bbox_max_y_mm, bbox_max_z_mm,
+                        surface_area_mm2, volume_mm3, watertight, boundary_loops, components,
+                        warnings, imported_at
+                   FROM scans WHERE find_id = ?1 ORDER BY id DESC",
+            )
+            .map_err(&err)?;
+        st.query_map([find_id], |r| {
+            Ok(ScanRecord {
+                id: r.get(0)?,
+                find_id: r.get(1)?,
+                file: r.get(2)?,
+                original_name: r.get(3)?,
+                format: r.get(4)?,
+                sha256: r.get(5)?,
+                bytes: r.get::<_, i64>(6)?.max(0) as u64,
+                units: r.get(7)?,
+                units_guessed: r.get(8)?,
+                vertices: r.get::<_, i64>(9)?.max(0) as u64,
+                faces: r.get::<_, i64>(10)?.max(0) as u64,
+                point_cloud: r.get(11)?,
+                bbox_min_mm: [r.get(12)?, r.get(13)?, r.get(14)?],
+                bbox_max_mm: [r.get(15)?, r.get(16)?, r.get(17)?],
+                surface_area_mm2: r.get(18)?,
+                volume_mm3: r.get(19)?,
+                watertight: r.get(20)?,
+                boundary_loops: r.get::<_, i64>(21)?.max(0) as u64,
+                components: r.get::<_, i64>(22)?.max(0) as u64,
+                warnings: serde_json::from_str(&r.get::<_, String>(23)?).unwrap_or_default(),
+                imported_at: r.get(24)?,
+            })
+        })
+        .map_err(&err)?
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(&err)
+    }
+
+    /// The scan with this content, if any: `(scan id, find id, inventory number)`.
+    pub fn scan_by_sha256(&self, sha256: &str) -> Result<Option<(i64, i64, String)>> {
+        self.conn
+            .query_row(
+                "SELECT s.id, f.id, f.inventory_no FROM scans s JOIN finds f ON f.id = s.find_id
+                  WHERE s.sha256 = ?1 ORDER BY s.id LIMIT 1",
+                [sha256],
+                |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+            )
+            .optional()
+            .map_err(self.sql_err())
+    }
+
+    /// Distinct non-empty values of a find column (for filters and validation).
+    pub fn distinct_values(&self, column: FindColumn) -> Result<Vec<String>> {
+        let col = column.sql();
+        let sql = format!(
+            "SELECT DISTINCT {col} FROM finds WHERE {col} IS NOT NULL AND {col} <> ''
+              ORDER BY {col} COLLATE NOCASE"
+        );
+        let mut st = self.conn.prepare(&sql).map_err(self.sql_err())?;
+        st.query_map([], |r| r.get(0))
+            .map_err(self.sql_err())?
+            .collect::<std::result::Result<_, _>>()
+            .map_err(self.sql_err())
+    }
+}
+
+/// Descriptive columns of a find that can be listed or filtered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FindColumn {
+    Site,
+    Context,
+    Period,
+    Material,
+    ObjectType,
+}
+
+impl FindColumn {
+    fn sql(self) -> &'static str {
+        match self {
+            FindColumn::Site => "site",
+            FindColumn::Context => "context",
+            FindColumn::Period => "period",
+            FindColumn::Material => "material",
+            FindColumn::ObjectType => "object_type",
+        }
+    }
+}
+
+/// What [`upsert_find_change`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Change {
+    Created,
+    Updated,
+    Unchanged,
+}
+
+/// Insert a new find or update the given fields of an existing one (matched by inventory
+/// number) inside `tx`; records the change in the history. Returns `(id, created)`.
+/// Fields that are `None` in `meta` keep their stored value; attributes are merged by name.
+pub fn upsert_find(tx: &Transaction<'_>, meta: &FindMeta, source: &str) -> Result<(i64, bool)> {
+    let (id, change) = upsert_find_change(tx, meta, source)?;
+    Ok((id, change == Change::Created))
+}
+
+/// [`upsert_find`], telling whether the find was created, updated or left as it was.
+pub fn upsert_find_change(
+    tx: &Transaction<'_>,
+    meta: &FindMeta,
+    source: &str,
+) -> Result<(i64, Change)> {
+    let inv = meta.inventory_no.trim();
+    if inv.is_empty() {
+        return Err(CatalogueError::Invalid(
+            "the inventory number is empty".into(),
+        ));
+    }
+    let db_err = |source| CatalogueError::Sqlite {
+        path: PathBuf::from(CATALOGUE_FILE),
+        source,
+    };
+    let existing: Option<(i64, FindMeta)> = tx
+        .query_row(
+            "SELECT id, inventory_no, site, context, period, material, object_type, description,
+                    attributes FROM finds WHERE inventory_no = ?1",
+            [inv],
+            |r| {
+                Ok((
+                    r.get(0)?,
+                    FindMeta {
+                        inventory_no: r.get(1)?,
+                        site: r.get(2)?,
+                        context: r.get(3)?,
+                        period: r.get(4)?,
+                        material: r.get(5)?,
+                        object_type: r.get(6)?,
+                        description: r.get(7)?,
+                        attributes: parse_attributes(&r.get::<_, String>(8)?),
+                    },
+                ))
+            },
+        )
+        .optional()
+        .map_err(db_err)?;
+    match existing {
+        None => {
+            let attrs = attributes_json(&meta.attributes);
+            tx.execute(
+                "INSERT INTO finds (inventory_no, site, context, period, material, object_type,
+                                    description, attributes)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+                params![
+                    inv,
+                    meta.site,
+                    meta.context,
+                    meta.period,
+                    meta.material,
+                    meta.object_type,
+                    meta.description,
+                    attrs
+                ],
+            )
+            .map_err(db_err)?;
+            let id = tx.last_insert_rowid();
+            let new = serde_json::to_string(meta).unwrap_or_else(|_| "{}".into());
+            tx.execute(
+                "INSERT INTO find_history (find_id, action, new_values, source)
+                 VALUES (?1, 'create', ?2, ?3)",
+                params![id, new, source],
+            )
+            .map_err(db_err)?;
+            Ok((id, Change::Created))
+        }
+        Some((id, old)) => {
+            let mut merged = old.clone();
+            let pick = |new: &Option<String>, old: &Option<String>| {
+                new.clone()
+                    .filter(|s| !s.trim().is_empty())
+                    .or_else(|| old.clone())
+            };
+            merged.site = pick(&meta.site, &old.site);
+            merged.context = pick(&meta.context, &old.context);
+            merged.period = pick(&meta.period, &old.period);
+            merged.material = pick(&meta.material, &old.material);
+            merged.object_type = pick(&meta.object_type, &old.object_type);
+            merged.description = pick(&meta.description, &old.description);
+            for (k, v) in &meta.attributes {
+                match merged.attributes.iter_mut().find(|(ok, _)| ok == k) {
+                    Some(slot) => slot.1 = v.clone(),
+                    None => merged.attributes.push((k.clone(), v.clone())),
+                }
+            }
+            if merged != old {
+                tx.execute(
+                    "UPDATE finds SET site = ?2, context = ?3, period = ?4, material = ?5,
+                            object_type = ?6, description = ?7, attributes = ?8,
+                            updated_at = strftime('%Y-%m-%dT%H:%M:%SZ', 'now')
+                      WHERE id = ?1",
+                    params![
+                        id,
+                        merged.site,
+                        merged.context,
+                        merged.period,
+                        merged.material,
+                        merged.object_type,
+                        merged.description,
+                        attributes_json(&merged.attributes)
+                    ],
+                )
+                .map_err(db_err)?;
+                tx.execute(
+                    "INSERT INTO find_history (find_id, action, old_values, new_values, source)
+                     VALUES (?1, 'update', ?2, ?3, ?4)",
+                    params![
+                        id,
+                        serde_json::to_string(&old).unwrap_or_else(|_| "{}".into()),
+                        serde_json::to_string(&merged).unwrap_or_else(|_| "{}".into()),
+                        source
+                    ],
+                )
+                .map_err(db_err)?;
+                return Ok((id, Change::Updated));
+            }
+            Ok((id, Change::Unchanged))
+        }
+    }
+}
+
+/// Record a scan of `find_id` inside `tx`; returns its id.
+pub fn insert_scan(tx: &Transaction<'_>, find_id: i64, s: &NewScan) -> Result<i64> {
+    let db_err = |source| CatalogueError::Sqlite {
+        path: PathBuf::from(CATALOGUE_FILE),
+        source,
+    };
+    tx.execute(
+        "INSERT INTO scans (find_id, file, original_name, original_path, format, sha256, bytes,
+            units, units_guessed, vertices, faces, point_cloud,
+            bbox_min_x_mm, bbox_min_y_mm, bbox_min_z_mm, bbox_max_x_mm, bbox_max_y_mm,
+            bbox_max_z_mm, surface_area_mm2, volume_mm3, watertight, boundary_loops, components,
+            non_manifold_edges, degenerate_faces, mean_edge_mm, warnings, software_version)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17,
+                 ?18, ?19, ?20, ?21, ?22, ?23, ?24, ?25, ?26, ?27, ?28)",
+        params![
+            find_id,
+            s.file,
+            s.original_name,
+            s.original_path,
+            s.format,
+            s.sha256,
+            s.bytes as i64,
+            s.units,
+            s.units_guessed,
+            s.vertices as i64,
+            s.faces as i64,
+            s.point_cloud,
+            s.bbox_min_mm[0],
+            s.bbox_min_mm[1],
+            s.bbox_min_mm[2],
+            s.bbox_max_mm[0],
+            s.bbox_max_mm[1],
+            s.bbox_max_mm[2],
+            s.surface_area_mm2,
+            s.volume_mm3,
+            s.watertight,
+            s.boundary_loops as i64,
+            s.components as i64,
+            s.non_manifold_edges as i64,
+            s.degenerate_faces as i64,
+            s.mean_edge_mm,
+            serde_json::to_string(&s.warnings).unwrap_or_else(|_| "[]".into()),
+            crate::VERSION,
+        ],
+    )
+    .map_err(db_err)?;
+    let id = tx.last_insert_rowid();
+    tx.execute(
+        "INSERT INTO find_history (find_id, action, new_values, source)
+         VALUES (?1, 'import', json_object('scan_id', ?2, 'sha256', ?3, 'file', ?4), ?5)",
+        params![find_id, id, s.sha256, s.file, s.original_path],
+    )
+    .map_err(db_err)?;
+    Ok(id)
+}
+
+fn attributes_json(attrs: &[(String, String)]) -> String {
+    serde_json::to_string(attrs).unwrap_or_else(|_| "[]".into())
+}
+
+fn parse_attributes(s: &str) -> Vec<(String, String)> {
+    serde_json::from_str(s).unwrap_or_default()
+}
+
+fn parse_json(s: &str) -> serde_json::Value {
+    serde_json::from_str(s).unwrap_or(serde_json::Value::Null)
+}
+
+/// SQL condition and arguments for a filter (arguments are bound, never interpolated).
+fn filter_sql(filter: &FindFilter) -> (String, Vec<String>) {
+    let mut conds = vec!["1".to_string()];
+    let mut args = Vec::new();
+    let like = |s: &str| {
+        let escaped = s
+            .trim()
+            .replace('\\', "\\\\")
+            .replace('%', "\\%")
+            .replace('_', "\\_");
+        format!("%{escaped}%")
+    };
+    let mut field = |col: &str, v: &Option<String>, conds: &mut Vec<String>| {
+        if let Some(v) = v.as_deref().filter(|v| !v.trim().is_empty()) {
+            args.push(like(v));
+            conds.push(format!("{col} LIKE ?{} ESCAPE '\\'", args.len()));
+        }
+    };
+    field("f.site", &filter.site, &mut conds);
+    field("f.period", &filter.period, &mut conds);
+    field("f.object_type", &filter.object_type, &mut conds);
+    field(
+        "(SELECT t.name FROM type_assignments a JOIN types t ON t.id = a.type_id \
+          WHERE a.find_id = f.id)",
+        &filter.type_name,
+        &mut conds,
+    );
+    if let Some(text) = filter.text.as_deref() {
+        for word in text.split_whitespace() {
+            args.push(like(word));
+            let n = args.len();
+            conds.push(format!(
+                "(f.inventory_no LIKE ?{n} ESCAPE '\\' OR f.site LIKE ?{n} ESCAPE '\\' \
+                  OR f.context LIKE ?{n} ESCAPE '\\' OR f.period LIKE ?{n} ESCAPE '\\' \
+                  OR f.material LIKE ?{n} ESCAPE '\\' OR f.object_type LIKE ?{n} ESCAPE '\\' \
+                  OR f.description LIKE ?{n} ESCAPE '\\' OR f.attributes LIKE ?{n} ESCAPE '\\')"
+            ));
+        }
+    }
+    (conds.join(" AND "), args)
+}

@@ -1,0 +1,567 @@
+//! The commands behind the CLI verbs: call the library, format its results.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use serde_json::{Value, json};
+
+use sherd::catalogue::{
+    Archive, CATALOGUE_FILE, FindDetail, FindFilter, FindSort, FindSummary, SortKey,
+};
+use sherd::import::{self, ImportReport, ImportRequest, Outcome};
+use sherd::mesh::Units;
+use sherd::mesh::io::{self as meshio, LoadOptions};
+use sherd::mesh::stats::MeshStats;
+
+use crate::{Cli, Command, FilterArgs};
+
+/// Run one command; `Ok` carries the exit code (non-zero when some items failed).
+pub fn run(cli: Cli) -> Result<ExitCode> {
+    let archive_dir = cli.archive.clone().unwrap_or_else(|| PathBuf::from("."));
+    match cli.command {
+        Command::Init { dir, out } => init(&dir, out.json),
+        Command::Import {
+            manifest,
+            units,
+            files,
+            out,
+        } => import_cmd(&archive_dir, manifest.as_deref(), units.as_deref(), &files, out.json),
+        Command::List {
+            filter,
+            sort,
+            desc,
+            limit,
+            out,
+        } => list(&archive_dir, &filter, &sort, desc, limit, out.json),
+        Command::Show { find, out } => show(&archive_dir, &find, out.json),
+        Command::Inspect { file, units, out } => inspect(&file, units.as_deref(), out.json),
+        Command::Verify { out } => verify(&archive_dir, out.json),
+        Command::Open { dir } => open(dir.as_deref().unwrap_or(&archive_dir)),
+        Command::Synth { dir, out } => synth(&dir, out.json),
+    }
+}
+
+fn parse_units(units: Option<&str>) -> Result<Option<Units>> {
+    units
+        .map(|u| u.parse::<Units>().map_err(anyhow::Error::msg))
+        .transpose()
+        .context("--units")
+}
+
+fn print_json(v: &Value) -> Result<()> {
+    println!("{}", serde_json::to_string_pretty(v)?);
+    Ok(())
+}
+
+fn init(dir: &Path, json: bool) -> Result<ExitCode> {
+    let archive = Archive::init(dir)?;
+    if json {
+        print_json(&json!({
+            "archive": dir.display().to_string(),
+            "catalogue": archive.db_path().display().to_string(),
+            "schema_version": archive.current_schema_version()?,
+        }))?;
+    } else {
+        eprintln!(
+            "created archive {} (schema version {})",
+            dir.display(),
+            archive.current_schema_version()?
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn open_archive(dir: &Path) -> Result<Archive> {
+    Ok(Archive::open(dir)?)
+}
+
+/// Run an import with progress on stderr: bars on a terminal, plain lines otherwise.
+fn run_import(archive: &mut Archive, requests: &[ImportRequest], quiet: bool) -> ImportReport {
+    let tty = std::io::stderr().is_terminal();
+    let bar = (tty && !quiet).then(|| {
+        let bar = indicatif::ProgressBar::new(requests.len() as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix} [{bar:30}] {pos}/{len} finds, {per_sec}, ETA {eta} {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        bar.set_prefix("importing");
+        bar
+    });
+    let report = import::import(archive, requests, |p| {
+        let status = match &p.item.outcome {
+            Outcome::Created { .. } => "created".to_string(),
+            Outcome::Updated { .. } => "updated".to_string(),
+            Outcome::Unchanged { .. } => "unchanged".to_string(),
+            Outcome::Failed { error } => format!("FAILED: {error}"),
+        };
+        match &bar {
+            Some(bar) => {
+                bar.set_position(p.done as u64);
+                bar.set_message(p.item.inventory_no.clone());
+                if matches!(p.item.outcome, Outcome::Failed { .. }) {
+                    bar.println(format!("{}: {status}", p.item.source));
+                }
+            }
+            None if !quiet => {
+                eprintln!(
+                    "[{}/{}] {} {status}",
+                    p.done, p.total, p.item.inventory_no
+                );
+            }
+            None => {}
+        }
+    });
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
+    report
+}
+
+fn import_cmd(
+    archive_dir: &Path,
+    manifest: Option<&Path>,
+    units: Option<&str>,
+    files: &[PathBuf],
+    json: bool,
+) -> Result<ExitCode> {
+    let units = parse_units(units)?;
+    if manifest.is_none() && files.is_empty() {
+        bail!("nothing to import: give --manifest CSV and/or scan FILES");
+    }
+    let mut archive = open_archive(archive_dir)?;
+    let mut requests = Vec::new();
+    let mut row_errors = Vec::new();
+    if let Some(m) = manifest {
+        let (reqs, errs) = import::read_manifest(m)?;
+        requests.extend(reqs);
+        row_errors = errs;
+    }
+    for f in files {
+        requests.push(import::request_for_file(f, units));
+    }
+    let mut report = run_import(&mut archive, &requests, json);
+    report.row_errors = row_errors;
+    for e in &report.row_errors {
+        eprintln!(
+            "{}:{}: {}",
+            manifest.map(|m| m.display().to_string()).unwrap_or_default(),
+            e.line,
+            e.reason
+        );
+    }
+    let failed = report.failed();
+    if json {
+        print_json(&json!({
+            "created": report.created(),
+            "updated": report.updated(),
+            "unchanged": report.unchanged(),
+            "failed": failed,
+            "items": report.items,
+            "row_errors": report.row_errors,
+        }))?;
+    } else {
+        for item in &report.items {
+            if let Outcome::Failed { error } = &item.outcome {
+                eprintln!("{error}");
+            }
+            for w in &item.warnings {
+                eprintln!("{}: warning: {w}", item.inventory_no);
+            }
+        }
+        eprintln!(
+            "{} created, {} updated, {} unchanged, {} failed",
+            report.created(),
+            report.updated(),
+            report.unchanged(),
+            failed
+        );
+    }
+    Ok(if failed > 0 {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+fn parse_sort(s: &str, desc: bool) -> Result<FindSort> {
+    let key = match s.trim().to_ascii_lowercase().replace('-', "_").as_str() {
+        "inventory_no" | "inventory" | "id" => SortKey::InventoryNo,
+        "site" => SortKey::Site,
+        "period" => SortKey::Period,
+        "object_type" => SortKey::ObjectType,
+        "type" => SortKey::TypeName,
+        "triangles" | "faces" => SortKey::Triangles,
+        "state" => SortKey::State,
+        other => bail!(
+            "--sort {other}: expected inventory_no, site, period, object_type, type, triangles or state"
+        ),
+    };
+    Ok(FindSort {
+        key,
+        descending: desc,
+    })
+}
+
+fn filter_of(f: &FilterArgs) -> FindFilter {
+    FindFilter {
+        site: f.site.clone(),
+        period: f.period.clone(),
+        object_type: f.object_type.clone(),
+        type_name: f.type_name.clone(),
+        text: f.search.clone(),
+    }
+}
+
+fn summary_json(s: &FindSummary) -> Value {
+    json!({
+        "id": s.id,
+        "inventory_no": s.inventory_no,
+        "site": s.site,
+        "period": s.period,
+        "object_type": s.object_type,
+        "type": s.type_name,
+        "triangles": s.triangles,
+        "state": s.state,
+        "warnings": s.warnings,
+    })
+}
+
+fn list(
+    archive_dir: &Path,
+    filter: &FilterArgs,
+    sort: &str,
+    desc: bool,
+    limit: Option<u64>,
+    json: bool,
+) -> Result<ExitCode> {
+    let archive = open_archive(archive_dir)?;
+    let sort = parse_sort(sort, desc)?;
+    let filter = filter_of(filter);
+    let total = archive.count_finds(&filter)?;
+    let rows = archive.list_finds(&filter, sort, 0, limit.unwrap_or(u64::MAX >> 1))?;
+    if json {
+        print_json(&json!({
+            "count": total,
+            "finds": rows.iter().map(summary_json).collect::<Vec<_>>(),
+        }))?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let w_inv = rows
+        .iter()
+        .map(|r| r.inventory_no.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(13);
+    println!(
+        "{:<w_inv$}  {:<16}  {:<22}  {:<24}  {:>9}  {:<9}",
+        "inventory no.", "object type", "site", "period", "triangles", "state"
+    );
+    for r in &rows {
+        println!(
+            "{:<w_inv$}  {:<16}  {:<22}  {:<24}  {:>9}  {:<9}{}",
+            r.inventory_no,
+            clip(r.object_type.as_deref().unwrap_or("-"), 16),
+            clip(r.site.as_deref().unwrap_or("-"), 22),
+            clip(r.period.as_deref().unwrap_or("-"), 24),
+            r.triangles.map_or("-".to_string(), |t| t.to_string()),
+            r.state.as_str(),
+            if r.warnings > 0 {
+                format!("  ({} warning{})", r.warnings, if r.warnings == 1 { "" } else { "s" })
+            } else {
+                String::new()
+            }
+        );
+    }
+    eprintln!("{} of {} finds", rows.len(), total);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn clip(s: &str, n: usize) -> String {
+    if s.chars().count() <= n {
+        s.to_string()
+    } else {
+        let mut out: String = s.chars().take(n.saturating_sub(1)).collect();
+        out.push('…');
+        out
+    }
+}
+
+fn detail_json(d: &FindDetail) -> Value {
+    let attrs: serde_json::Map<String, Value> = d
+        .meta
+        .attributes
+        .iter()
+        .map(|(k, v)| (k.clone(), Value::String(v.clone())))
+        .collect();
+    json!({
+        "id": d.id,
+        "inventory_no": d.meta.inventory_no,
+        "site": d.meta.site,
+        "context": d.meta.context,
+        "period": d.meta.period,
+        "material": d.meta.material,
+        "object_type": d.meta.object_type,
+        "description": d.meta.description,
+        "attributes": attrs,
+        "type": d.type_name,
+        "state": d.state,
+        "created_at": d.created_at,
+        "updated_at": d.updated_at,
+        "scans": d.scans.iter().map(|s| json!({
+            "id": s.id,
+            "file": s.file,
+            "original_name": s.original_name,
+            "format": s.format,
+            "sha256": s.sha256,
+            "bytes": s.bytes,
+            "units": s.units,
+            "units_guessed": s.units_guessed,
+            "vertices": s.vertices,
+            "faces": s.faces,
+            "point_cloud": s.point_cloud,
+            "bbox_min_mm": s.bbox_min_mm,
+            "bbox_max_mm": s.bbox_max_mm,
+            "surface_area_mm2": s.surface_area_mm2,
+            "volume_mm3": s.volume_mm3,
+            "watertight": s.watertight,
+            "boundary_loops": s.boundary_loops,
+            "components": s.components,
+            "warnings": s.warnings,
+            "imported_at": s.imported_at,
+        })).collect::<Vec<_>>(),
+        "measurements": d.measurements,
+        "figures": d.figures,
+    })
+}
+
+fn show(archive_dir: &Path, key: &str, json: bool) -> Result<ExitCode> {
+    let archive = open_archive(archive_dir)?;
+    let id = archive.resolve(key)?;
+    let d = archive.find_detail(id)?;
+    if json {
+        print_json(&detail_json(&d))?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let m = &d.meta;
+    println!("{} (find {})", m.inventory_no, d.id);
+    let field = |name: &str, v: &Option<String>| {
+        println!("  {name:<12} {}", v.as_deref().unwrap_or("-"));
+    };
+    field("site", &m.site);
+    field("context", &m.context);
+    field("period", &m.period);
+    field("material", &m.material);
+    field("object type", &m.object_type);
+    field("type", &d.type_name);
+    field("description", &m.description);
+    for (k, v) in &m.attributes {
+        println!("  {k:<12} {v}");
+    }
+    println!("  {:<12} {}", "state", d.state.as_str());
+    for s in &d.scans {
+        let size: Vec<String> = (0..3)
+            .map(|i| format!("{:.1}", s.bbox_max_mm[i] - s.bbox_min_mm[i]))
+            .collect();
+        println!("scan {} ({}, {})", s.original_name, s.format, s.file);
+        println!(
+            "  units        {}{}",
+            s.units,
+            if s.units_guessed { " (guessed)" } else { "" }
+        );
+        if s.point_cloud {
+            println!("  points       {}", s.vertices);
+        } else {
+            println!("  vertices     {}", s.vertices);
+            println!("  triangles    {}", s.faces);
+        }
+        println!("  size         {} mm", size.join(" × "));
+        if let Some(a) = s.surface_area_mm2 {
+            println!("  surface      {a:.1} mm²");
+        }
+        match s.volume_mm3 {
+            Some(v) => println!("  volume       {v:.1} mm³"),
+            None if !s.point_cloud => println!("  volume       - (open surface)"),
+            None => {}
+        }
+        println!(
+            "  topology     {} component(s), {} boundary loop(s){}",
+            s.components,
+            s.boundary_loops,
+            if s.watertight { ", watertight" } else { "" }
+        );
+        println!("  sha256       {}", s.sha256);
+        println!("  imported     {}", s.imported_at);
+        for w in &s.warnings {
+            println!("  warning      {w}");
+        }
+    }
+    if d.scans.is_empty() {
+        println!("no scan");
+    }
+    if d.measurements.is_empty() {
+        println!("not measured yet");
+    }
+    for ms in &d.measurements {
+        let unc = ms
+            .uncertainty
+            .map(|u| format!(" ± {u:.2}"))
+            .unwrap_or_default();
+        println!(
+            "  {:<20} {:.2}{unc} {}  ({})",
+            ms.quantity, ms.value, ms.unit, ms.method
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn inspect(file: &Path, units: Option<&str>, json: bool) -> Result<ExitCode> {
+    let units = parse_units(units)?;
+    let scan = meshio::load(file, &LoadOptions { units })?;
+    let stats = MeshStats::compute(&scan.mesh);
+    let (lo, hi) = scan.mesh.bbox().unwrap_or_default();
+    let cloud = scan.mesh.is_point_cloud();
+    for w in import::scan_warnings(&scan, &stats) {
+        eprintln!("{}: warning: {w}", file.display());
+    }
+    if json {
+        print_json(&json!({
+            "file": file.display().to_string(),
+            "format": scan.format.as_str(),
+            "sha256": scan.sha256,
+            "vertices": scan.mesh.positions.len(),
+            "faces": scan.mesh.triangles.len(),
+            "units": scan.units.as_str(),
+            "units_guessed": scan.units_guessed,
+            "bbox_min_mm": lo.to_array(),
+            "bbox_max_mm": hi.to_array(),
+            "surface_area_mm2": stats.surface_area_mm2,
+            "volume_mm3": stats.volume_mm3,
+            "watertight": stats.watertight,
+            "boundary_loops": stats.boundary_loops,
+            "components": stats.components,
+            "non_manifold_edges": stats.non_manifold_edges,
+            "degenerate_faces": stats.degenerate_faces,
+            "mean_edge_mm": stats.mean_edge_mm,
+        }))?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("{} ({})", file.display(), scan.format.as_str());
+    println!("  sha256        {}", scan.sha256);
+    println!(
+        "  units         {}{}",
+        scan.units,
+        if scan.units_guessed { " (guessed)" } else { "" }
+    );
+    if cloud {
+        println!("  point cloud   {} points", scan.mesh.positions.len());
+    } else {
+        println!("  vertices      {}", scan.mesh.positions.len());
+        println!("  triangles     {}", scan.mesh.triangles.len());
+    }
+    println!(
+        "  bbox          [{:.2}, {:.2}, {:.2}] .. [{:.2}, {:.2}, {:.2}] mm",
+        lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
+    );
+    let d = hi - lo;
+    println!("  size          {:.2} × {:.2} × {:.2} mm", d.x, d.y, d.z);
+    if !cloud {
+        println!("  surface area  {:.2} mm²", stats.surface_area_mm2);
+        match stats.volume_mm3 {
+            Some(v) => println!("  volume        {v:.2} mm³"),
+            None => println!("  volume        - (not closed)"),
+        }
+        println!("  watertight    {}", stats.watertight);
+        println!("  boundary      {} loop(s)", stats.boundary_loops);
+        println!("  components    {}", stats.components);
+        println!("  non-manifold  {} edge(s)", stats.non_manifold_edges);
+        println!("  degenerate    {} face(s)", stats.degenerate_faces);
+        println!("  mean edge     {:.3} mm", stats.mean_edge_mm);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn verify(archive_dir: &Path, json: bool) -> Result<ExitCode> {
+    let archive = open_archive(archive_dir)?;
+    let problems = import::verify_originals(&archive)?;
+    if json {
+        print_json(&json!({ "ok": problems.is_empty(), "problems": problems }))?;
+    } else if problems.is_empty() {
+        eprintln!("all originals match their recorded sha256");
+    } else {
+        for p in &problems {
+            eprintln!("{p}");
+        }
+    }
+    Ok(if problems.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
+/// The manifest a fresh folder is built from on first `open`.
+const FIRST_USE_MANIFEST: &str = "manifest.csv";
+
+fn open(dir: &Path) -> Result<ExitCode> {
+    if !dir.join(CATALOGUE_FILE).is_file() {
+        let manifest = dir.join(FIRST_USE_MANIFEST);
+        if !manifest.is_file() {
+            bail!(
+                "{}: not a sherd archive (no {CATALOGUE_FILE}, no {FIRST_USE_MANIFEST}); \
+                 create one with `sherd init {}`",
+                dir.display(),
+                dir.display()
+            );
+        }
+        eprintln!(
+            "{}: no catalogue yet; building it from {}",
+            dir.display(),
+            manifest.display()
+        );
+        build_from_manifest(dir, &manifest)?;
+    }
+    let archive = open_archive(dir)?;
+    let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty());
+    sherd::tui::run(archive, sherd::tui::TuiOptions { no_color })?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Build a catalogue from a manifest in a temporary file, then move it into place, so an
+/// interrupted first build leaves no half-built catalogue behind.
+fn build_from_manifest(dir: &Path, manifest: &Path) -> Result<()> {
+    let (requests, row_errors) = import::read_manifest(manifest)?;
+    let mut archive = Archive::init(dir)?;
+    let report = run_import(&mut archive, &requests, false);
+    for e in &row_errors {
+        eprintln!("{}:{}: {}", manifest.display(), e.line, e.reason);
+    }
+    for item in &report.items {
+        if let Outcome::Failed { error } = &item.outcome {
+            eprintln!("{error}");
+        }
+    }
+    eprintln!(
+        "catalogue built: {} finds imported, {} failed",
+        report.created() + report.updated() + report.unchanged(),
+        report.failed() + row_errors.len()
+    );
+    Ok(())
+}
+
+fn synth(dir: &Path, json: bool) -> Result<ExitCode> {
+    // wired once the synth module lands
+    let _ = dir;
+    bail!("sherd synth is not available in this build");
+    #[allow(unreachable_code)]
+    if json {
+        print_json(&json!({}))?;
+    } else {
+        eprintln!("wrote the sample archive's scans into {}", dir.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

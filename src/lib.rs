@@ -1,0 +1,18 @@
+//! sherd: a workstation for archaeological archives.
+//!
+//! Module map (dependencies point one way: `mesh` ← `vessel` ← `similar`, `render` ← `plate`
+//! ← `pipeline` ← front ends):
+//! - [`mesh`]: the `Mesh` type, scan readers and writers, topology statistics.
+//! - [`synth`]: deterministic synthetic scans with known truth (sample archive, tests, benches).
+//! - [`catalogue`]: the archive folder and its SQLite catalogue (records and SQL only).
+//! - [`import`]: copying originals into an archive and recording finds and scans.
+//! - [`tui`]: the terminal user interface.
+
+pub mod catalogue;
+pub mod import;
+pub mod mesh;
+pub mod synth;
+pub mod tui;
+
+/// The software version recorded with every derived result.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");

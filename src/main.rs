@@ -1,0 +1,147 @@
+//! The `sherd` command line: parse and dispatch, nothing else.
+
+mod commands;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+
+/// sherd: a workstation for archaeological archives.
+///
+/// Imports 3D scans of finds into a catalogue, reports what they are, and lets archivists
+/// browse them in a terminal UI. The archive is chosen by --archive DIR, else the
+/// SHERD_ARCHIVE environment variable, else the current folder.
+#[derive(Debug, Parser)]
+#[command(name = "sherd", version, propagate_version = true)]
+pub struct Cli {
+    /// The archive folder (default: $SHERD_ARCHIVE, else the current folder).
+    #[arg(long, global = true, env = "SHERD_ARCHIVE", value_name = "DIR")]
+    pub archive: Option<PathBuf>,
+
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Create a new, empty archive (catalogue.sqlite, scans/, figures/) in DIR.
+    Init {
+        /// Folder to create the archive in (created if missing).
+        dir: PathBuf,
+        #[command(flatten)]
+        out: Output,
+    },
+    /// Import scans and/or a manifest of finds into the archive.
+    ///
+    /// Originals are copied into scans/ under their sha256 and never modified; each find is
+    /// written in its own transaction. The manifest is CSV with a header row: inventory_no,
+    /// site, context, period, material, object_type, scan, units, description; other columns
+    /// are kept as free attributes. A bare FILE becomes a find named after the file.
+    Import {
+        /// A CSV manifest of finds (scan paths relative to the manifest).
+        #[arg(long, value_name = "CSV")]
+        manifest: Option<PathBuf>,
+        /// Unit of the coordinates of the FILES given on the command line (mm, cm, m);
+        /// guessed from the size when absent.
+        #[arg(long, value_name = "UNIT")]
+        units: Option<String>,
+        /// Scan files (PLY, OBJ, STL) to import as finds named after the files.
+        files: Vec<PathBuf>,
+        #[command(flatten)]
+        out: Output,
+    },
+    /// List the finds of the archive, filtered and sorted.
+    List {
+        #[command(flatten)]
+        filter: FilterArgs,
+        /// Sort by: inventory_no, site, period, object_type, type, triangles, state.
+        #[arg(long, default_value = "inventory_no")]
+        sort: String,
+        /// Sort in descending order.
+        #[arg(long)]
+        desc: bool,
+        /// Show at most N finds.
+        #[arg(long, value_name = "N")]
+        limit: Option<u64>,
+        #[command(flatten)]
+        out: Output,
+    },
+    /// Show everything recorded about one find.
+    Show {
+        /// The find's id or inventory number.
+        find: String,
+        #[command(flatten)]
+        out: Output,
+    },
+    /// Read one scan file without any archive and report what it holds.
+    Inspect {
+        /// The scan file (PLY, OBJ, STL).
+        file: PathBuf,
+        /// Unit of the file's coordinates (mm, cm, m); guessed from the size when absent.
+        #[arg(long, value_name = "UNIT")]
+        units: Option<String>,
+        #[command(flatten)]
+        out: Output,
+    },
+    /// Check every imported original against its recorded sha256.
+    Verify {
+        #[command(flatten)]
+        out: Output,
+    },
+    /// Open the archive in the terminal UI (DIR defaults to the archive chosen above).
+    ///
+    /// A folder with a manifest.csv but no catalogue yet (like sample-archive/) gets its
+    /// catalogue built first, with progress shown.
+    Open {
+        /// The archive folder.
+        dir: Option<PathBuf>,
+    },
+    /// Write the synthetic sample archive's scans, truth files and manifest into DIR,
+    /// byte for byte as shipped in sample-archive/.
+    Synth {
+        /// Output folder.
+        dir: PathBuf,
+        #[command(flatten)]
+        out: Output,
+    },
+}
+
+/// Output options shared by the reporting commands.
+#[derive(Debug, Args, Clone, Copy)]
+pub struct Output {
+    /// Print one JSON document on stdout instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Filters of the finds list (case-insensitive substring matches).
+#[derive(Debug, Args, Clone)]
+pub struct FilterArgs {
+    /// Only finds whose site contains TEXT.
+    #[arg(long, value_name = "TEXT")]
+    pub site: Option<String>,
+    /// Only finds whose period contains TEXT.
+    #[arg(long, value_name = "TEXT")]
+    pub period: Option<String>,
+    /// Only finds assigned to a type whose name contains TEXT.
+    #[arg(long = "type", value_name = "TEXT")]
+    pub type_name: Option<String>,
+    /// Only finds whose object type contains TEXT.
+    #[arg(long, value_name = "TEXT")]
+    pub object_type: Option<String>,
+    /// Free text: every word must occur in some descriptive field.
+    #[arg(long, short = 'q', value_name = "TEXT")]
+    pub search: Option<String>,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match commands::run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("sherd: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! Deterministic synthetic scans with known truth.

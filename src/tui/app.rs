@@ -1,0 +1,938 @@
+//! The TUI's state and its `update` function.
+//!
+//! [`App`] is the single state the screen is drawn from. It never holds the whole finds list:
+//! it keeps the number of matching finds and a window of rows around the visible page, and
+//! reloads that window from the catalogue (`list_finds(offset, limit)`) when the view leaves
+//! it. The detail of the selected find is loaded by `update` too, so drawing never touches
+//! the database. Failed queries become a message in the status bar.
+
+use std::sync::mpsc::Sender;
+
+use ratatui::layout::Rect;
+
+use super::TuiOptions;
+use super::keys::Context;
+use super::layout;
+use super::query;
+use super::theme::Theme;
+use super::view;
+use crate::catalogue::{Archive, FindDetail, FindFilter, FindSort, FindSummary, SortKey};
+
+/// Everything that can change the state: from keys, the terminal and background jobs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Action {
+    /// Move the cursor (or scroll the focused detail) one line up.
+    Up,
+    /// One line down.
+    Down,
+    /// One page up.
+    PageUp,
+    /// One page down.
+    PageDown,
+    /// To the first find (or the top of the detail).
+    Top,
+    /// To the last find (or the end of the detail).
+    Bottom,
+    /// Switch the focus between the list and the detail pane.
+    ToggleFocus,
+    /// Give the focus back to the list.
+    FocusList,
+    /// Open the search line (prefilled with the current search).
+    SearchOpen,
+    /// Type a character into the search line.
+    SearchInput(char),
+    /// Delete the last character of the search line.
+    SearchBackspace,
+    /// Apply the search line as the filter and close it.
+    SearchApply,
+    /// Close the search line without changing the filter.
+    SearchCancel,
+    /// Drop the search filter.
+    ClearFilter,
+    /// Sort by the next column of [`SortKey::ALL`] (ascending).
+    SortNext,
+    /// Reverse the sort order.
+    SortReverse,
+    /// Reload counts, rows and detail from the catalogue.
+    Reload,
+    /// Show the help overlay.
+    HelpOpen,
+    /// Close the help overlay.
+    HelpClose,
+    /// The terminal has a new size (columns, rows).
+    Resize(u16, u16),
+    /// Time passed (the main loop's heartbeat; background progress arrives between ticks).
+    Tick,
+    /// Leave the TUI.
+    Quit,
+}
+
+/// Which pane has the focus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Focus {
+    List,
+    Detail,
+}
+
+/// What the keyboard is doing.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Mode {
+    /// Browsing the list and the detail.
+    Browse,
+    /// Editing the search line.
+    Search {
+        /// The text typed so far.
+        input: String,
+    },
+    /// The help overlay is shown.
+    Help,
+}
+
+/// How serious a status-bar message is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    Info,
+    Error,
+}
+
+/// A message shown in the status bar until the next key.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Message {
+    pub level: Level,
+    pub text: String,
+}
+
+/// The loaded rows: `rows[i]` is the find at list position `offset + i`.
+#[derive(Debug, Default)]
+struct Window {
+    offset: u64,
+    rows: Vec<FindSummary>,
+    /// False after the filter, the sort or the data changed.
+    valid: bool,
+}
+
+impl Window {
+    fn covers(&self, start: u64, end: u64) -> bool {
+        self.valid && start >= self.offset && end <= self.offset + self.rows.len() as u64
+    }
+}
+
+/// Rows loaded beyond the visible page, on each side, in pages (at least [`MIN_MARGIN`]).
+const MARGIN_PAGES: u64 = 3;
+/// The smallest margin of loaded rows on each side of the visible page.
+const MIN_MARGIN: u64 = 64;
+
+/// The TUI state.
+pub struct App {
+    archive: Archive,
+    theme: Theme,
+    root_label: String,
+    size: Rect,
+    filter: FindFilter,
+    sort: FindSort,
+    /// All finds in the archive.
+    total: u64,
+    /// Finds matching the filter.
+    count: u64,
+    /// List position of the selected find.
+    cursor: u64,
+    /// List position of the first visible row.
+    top: u64,
+    window: Window,
+    detail: Option<FindDetail>,
+    detail_stale: bool,
+    detail_scroll: usize,
+    focus: Focus,
+    mode: Mode,
+    message: Option<Message>,
+    quit: bool,
+    redraw: bool,
+    /// Queries run by `update` so far (to check that paging stays lazy).
+    queries: u64,
+    jobs: Sender<Action>,
+}
+
+impl App {
+    /// A new state for `archive` on a terminal of `size` (columns, rows), with the first page
+    /// and its first find loaded. `jobs` is the sending half of the channel the main loop
+    /// reads actions from; background work gets clones of it.
+    pub fn new(archive: Archive, opts: &TuiOptions, size: (u16, u16), jobs: Sender<Action>) -> App {
+        let root_label = archive.root().display().to_string();
+        let mut app = App {
+            archive,
+            theme: Theme::new(opts.no_color),
+            root_label,
+            size: Rect::new(0, 0, size.0, size.1),
+            filter: FindFilter::default(),
+            sort: FindSort::default(),
+            total: 0,
+            count: 0,
+            cursor: 0,
+            top: 0,
+            window: Window::default(),
+            detail: None,
+            detail_stale: false,
+            detail_scroll: 0,
+            focus: Focus::List,
+            mode: Mode::Browse,
+            message: None,
+            quit: false,
+            redraw: true,
+            queries: 0,
+            jobs,
+        };
+        app.reload();
+        app.fit();
+        app
+    }
+
+    /// The archive being browsed.
+    pub fn archive(&self) -> &Archive {
+        &self.archive
+    }
+
+    /// The archive folder as shown in the status bar.
+    pub fn root_label(&self) -> &str {
+        &self.root_label
+    }
+
+    /// The styles to draw with.
+    pub fn theme(&self) -> Theme {
+        self.theme
+    }
+
+    /// The terminal area the state is laid out for.
+    pub fn size(&self) -> Rect {
+        self.size
+    }
+
+    /// The active filter.
+    pub fn filter(&self) -> &FindFilter {
+        &self.filter
+    }
+
+    /// The search text of the active filter, if any.
+    pub fn search_text(&self) -> Option<&str> {
+        self.filter.text.as_deref().filter(|t| !t.trim().is_empty())
+    }
+
+    /// The sort order.
+    pub fn sort(&self) -> FindSort {
+        self.sort
+    }
+
+    /// Number of finds in the archive.
+    pub fn total(&self) -> u64 {
+        self.total
+    }
+
+    /// Number of finds matching the filter.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// List position of the selected find.
+    pub fn cursor(&self) -> u64 {
+        self.cursor
+    }
+
+    /// List position of the first visible row.
+    pub fn top(&self) -> u64 {
+        self.top
+    }
+
+    /// The loaded row at list position `pos`, if it is loaded.
+    pub fn row(&self, pos: u64) -> Option<&FindSummary> {
+        if !self.window.valid || pos < self.window.offset {
+            return None;
+        }
+        usize::try_from(pos - self.window.offset)
+            .ok()
+            .and_then(|i| self.window.rows.get(i))
+    }
+
+    /// The list positions currently loaded (`offset..offset + len`).
+    pub fn loaded_range(&self) -> std::ops::Range<u64> {
+        self.window.offset..self.window.offset + self.window.rows.len() as u64
+    }
+
+    /// The selected find's row, if any.
+    pub fn selected(&self) -> Option<&FindSummary> {
+        self.row(self.cursor)
+    }
+
+    /// The selected find's detail, once loaded.
+    pub fn detail(&self) -> Option<&FindDetail> {
+        self.detail.as_ref()
+    }
+
+    /// First shown line of the detail pane.
+    pub fn detail_scroll(&self) -> usize {
+        self.detail_scroll
+    }
+
+    /// Which pane has the focus.
+    pub fn focus(&self) -> Focus {
+        self.focus
+    }
+
+    /// What the keyboard is doing.
+    pub fn mode(&self) -> &Mode {
+        &self.mode
+    }
+
+    /// Where the keys go now (for the key table).
+    pub fn context(&self) -> Context {
+        match (&self.mode, self.focus) {
+            (Mode::Search { .. }, _) => Context::Search,
+            (Mode::Help, _) => Context::Help,
+            (Mode::Browse, Focus::List) => Context::List,
+            (Mode::Browse, Focus::Detail) => Context::Detail,
+        }
+    }
+
+    /// The status-bar message, if any.
+    pub fn message(&self) -> Option<&Message> {
+        self.message.as_ref()
+    }
+
+    /// Whether the user asked to quit.
+    pub fn should_quit(&self) -> bool {
+        self.quit
+    }
+
+    /// Whether the state changed since the last call (then the screen needs drawing).
+    pub fn take_redraw(&mut self) -> bool {
+        std::mem::replace(&mut self.redraw, false)
+    }
+
+    /// Catalogue queries run so far.
+    pub fn queries(&self) -> u64 {
+        self.queries
+    }
+
+    /// A sender for background work to report back through the main loop.
+    pub fn job_sender(&self) -> Sender<Action> {
+        self.jobs.clone()
+    }
+
+    /// Put a message in the status bar.
+    pub fn set_message(&mut self, level: Level, text: impl Into<String>) {
+        self.message = Some(Message {
+            level,
+            text: text.into(),
+        });
+        self.redraw = true;
+    }
+
+    fn error(&mut self, what: &str, err: impl std::fmt::Display) {
+        self.set_message(Level::Error, format!("{what}: {err}"));
+    }
+
+    fn areas(&self) -> layout::Areas {
+        layout::areas(self.size, self.message.is_some())
+    }
+
+    /// Find rows visible in the list.
+    pub fn page_rows(&self) -> u64 {
+        layout::list_rows(self.areas().list) as u64
+    }
+
+    /// Text lines visible in the detail pane.
+    fn detail_page(&self) -> usize {
+        usize::from(layout::detail_inner(self.areas().detail).height)
+    }
+
+    fn detail_max_scroll(&self) -> usize {
+        let inner = layout::detail_inner(self.areas().detail);
+        match &self.detail {
+            Some(d) => view::detail_lines(d, inner.width, self.theme)
+                .len()
+                .saturating_sub(usize::from(inner.height)),
+            None => 0,
+        }
+    }
+
+    /// Count the finds again and forget the loaded rows and detail.
+    fn reload(&mut self) {
+        self.queries += 1;
+        match self.archive.count_finds(&FindFilter::default()) {
+            Ok(n) => self.total = n,
+            Err(e) => self.error("counting finds failed", e),
+        }
+        if self.search_text().is_some() || self.filter != FindFilter::default() {
+            self.queries += 1;
+            match self.archive.count_finds(&self.filter) {
+                Ok(n) => self.count = n,
+                Err(e) => {
+                    self.count = 0;
+                    self.error("search failed", e);
+                }
+            }
+        } else {
+            self.count = self.total;
+        }
+        self.window.valid = false;
+        self.detail_stale = true;
+    }
+
+    /// Jump to the first row after a new filter or sort.
+    fn restart(&mut self) {
+        self.cursor = 0;
+        self.top = 0;
+        self.detail_scroll = 0;
+    }
+
+    /// Clamp the cursor and the scroll position, and load what the screen needs.
+    fn fit(&mut self) {
+        let rows = self.page_rows().max(1);
+        if self.count == 0 {
+            self.cursor = 0;
+            self.top = 0;
+            self.window = Window::default();
+            self.detail = None;
+            self.detail_scroll = 0;
+            if self.focus == Focus::Detail {
+                self.focus = Focus::List;
+            }
+            return;
+        }
+        self.cursor = self.cursor.min(self.count - 1);
+        if self.cursor < self.top {
+            self.top = self.cursor;
+        } else if self.cursor >= self.top + rows {
+            self.top = self.cursor + 1 - rows;
+        }
+        // Keep the list filled when the terminal grows or the end comes into view.
+        self.top = self.top.min(self.count.saturating_sub(rows));
+        self.ensure_window(rows);
+        self.ensure_detail();
+        self.detail_scroll = self.detail_scroll.min(self.detail_max_scroll());
+    }
+
+    fn ensure_window(&mut self, rows: u64) {
+        let end = (self.top + rows).min(self.count);
+        if self.window.covers(self.top, end) {
+            return;
+        }
+        let margin = (rows * MARGIN_PAGES).max(MIN_MARGIN);
+        let offset = self.top.saturating_sub(margin);
+        let limit = rows + 2 * margin;
+        self.queries += 1;
+        match query::list_page(
+            self.archive.connection(),
+            &self.filter,
+            self.sort,
+            offset,
+            limit,
+        ) {
+            Ok(found) => {
+                self.window = Window {
+                    offset,
+                    rows: found,
+                    valid: true,
+                };
+            }
+            Err(e) => {
+                self.window = Window::default();
+                self.error("loading the finds list failed", e);
+            }
+        }
+    }
+
+    fn ensure_detail(&mut self) {
+        let Some(id) = self.selected().map(|r| r.id) else {
+            self.detail = None;
+            return;
+        };
+        if !self.detail_stale && self.detail.as_ref().is_some_and(|d| d.id == id) {
+            return;
+        }
+        let same_find = self.detail.as_ref().is_some_and(|d| d.id == id);
+        self.detail_stale = false;
+        self.queries += 1;
+        match self.archive.find_detail(id) {
+            Ok(d) => {
+                self.detail = Some(d);
+                if !same_find {
+                    self.detail_scroll = 0;
+                }
+            }
+            Err(e) => {
+                self.detail = None;
+                self.error("loading the find failed", e);
+            }
+        }
+    }
+
+    fn move_cursor(&mut self, action: Action) {
+        let page = self.page_rows().max(1);
+        let last = self.count.saturating_sub(1);
+        match action {
+            Action::Up => self.cursor = self.cursor.saturating_sub(1),
+            Action::Down => self.cursor = (self.cursor + 1).min(last),
+            Action::PageUp => {
+                self.cursor = self.cursor.saturating_sub(page);
+                self.top = self.top.saturating_sub(page);
+            }
+            Action::PageDown => {
+                self.cursor = (self.cursor + page).min(last);
+                self.top += page;
+            }
+            Action::Top => self.cursor = 0,
+            Action::Bottom => self.cursor = last,
+            _ => {}
+        }
+    }
+
+    fn scroll_detail(&mut self, action: Action) {
+        let page = self.detail_page().max(1);
+        let max = self.detail_max_scroll();
+        let s = self.detail_scroll;
+        self.detail_scroll = match action {
+            Action::Up => s.saturating_sub(1),
+            Action::Down => s + 1,
+            Action::PageUp => s.saturating_sub(page),
+            Action::PageDown => s + page,
+            Action::Top => 0,
+            Action::Bottom => max,
+            _ => s,
+        }
+        .min(max);
+    }
+
+    fn apply_search(&mut self, input: &str) {
+        let text = Some(input.trim().to_string()).filter(|t| !t.is_empty());
+        if text == self.filter.text {
+            return;
+        }
+        self.filter.text = text;
+        self.reload();
+        self.restart();
+    }
+}
+
+/// Apply one action to the state. Loads from the catalogue what the new state shows; never
+/// panics on a failed query (the error goes to the status bar).
+pub fn update(app: &mut App, action: Action) {
+    match action {
+        Action::Tick => return,
+        Action::Resize(w, h) => app.size = Rect::new(0, 0, w, h),
+        _ => app.message = None,
+    }
+    match action {
+        Action::Up
+        | Action::Down
+        | Action::PageUp
+        | Action::PageDown
+        | Action::Top
+        | Action::Bottom => match app.focus {
+            Focus::List => app.move_cursor(action),
+            Focus::Detail => app.scroll_detail(action),
+        },
+        Action::ToggleFocus => {
+            app.focus = match app.focus {
+                Focus::List if app.detail.is_some() => Focus::Detail,
+                _ => Focus::List,
+            }
+        }
+        Action::FocusList => app.focus = Focus::List,
+        Action::SearchOpen => {
+            app.mode = Mode::Search {
+                input: app.filter.text.clone().unwrap_or_default(),
+            }
+        }
+        Action::SearchInput(c) => {
+            if let Mode::Search { input } = &mut app.mode
+                && !c.is_control()
+            {
+                input.push(c);
+            }
+        }
+        Action::SearchBackspace => {
+            if let Mode::Search { input } = &mut app.mode {
+                input.pop();
+            }
+        }
+        Action::SearchApply => {
+            if let Mode::Search { input } = std::mem::replace(&mut app.mode, Mode::Browse) {
+                app.apply_search(&input);
+            }
+        }
+        Action::SearchCancel => app.mode = Mode::Browse,
+        Action::ClearFilter => {
+            if app.filter != FindFilter::default() {
+                app.filter = FindFilter::default();
+                app.reload();
+                app.restart();
+            }
+        }
+        Action::SortNext => {
+            let i = SortKey::ALL
+                .iter()
+                .position(|k| *k == app.sort.key)
+                .map_or(0, |i| (i + 1) % SortKey::ALL.len());
+            app.sort = FindSort {
+                key: SortKey::ALL[i],
+                descending: false,
+            };
+            app.window.valid = false;
+            app.restart();
+        }
+        Action::SortReverse => {
+            app.sort.descending = !app.sort.descending;
+            app.window.valid = false;
+            // The order is fully reversed (ties included), so this keeps the same find
+            // selected and the same rows on screen.
+            if app.count > 0 {
+                let rows = app.page_rows().max(1).min(app.count);
+                app.cursor = app.count - 1 - app.cursor.min(app.count - 1);
+                app.top = (app.count - app.top.min(app.count)).saturating_sub(rows);
+            }
+        }
+        Action::Reload => app.reload(),
+        Action::HelpOpen => app.mode = Mode::Help,
+        Action::HelpClose => app.mode = Mode::Browse,
+        Action::Quit => app.quit = true,
+        Action::Resize(..) | Action::Tick => {}
+    }
+    app.fit();
+    app.redraw = true;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::catalogue::{CatalogueError, FindMeta, NewScan, insert_scan, upsert_find};
+    use std::sync::mpsc;
+
+    pub(crate) fn scan(sha: u64, faces: u64, guessed: bool) -> NewScan {
+        NewScan {
+            file: format!("scans/{sha:064x}/pot.ply"),
+            original_name: "pot.ply".into(),
+            original_path: None,
+            format: "ply".into(),
+            sha256: format!("{sha:064x}"),
+            bytes: 1000,
+            units: if guessed { "cm".into() } else { "mm".into() },
+            units_guessed: guessed,
+            vertices: faces / 2 + 2,
+            faces,
+            point_cloud: false,
+            bbox_min_mm: [0.0, 0.0, 0.0],
+            bbox_max_mm: [120.5, 98.25, 75.0],
+            surface_area_mm2: Some(48_213.7),
+            volume_mm3: None,
+            watertight: false,
+            boundary_loops: 1,
+            components: 1,
+            non_manifold_edges: 0,
+            degenerate_faces: 0,
+            mean_edge_mm: Some(0.5),
+            warnings: if guessed {
+                vec!["units guessed".into()]
+            } else {
+                vec![]
+            },
+        }
+    }
+
+    /// An archive with `n` finds `F-0000`.. (sites alternate Troy / Ur).
+    fn archive(n: u64) -> (tempfile::TempDir, Archive) {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let mut a = Archive::init(dir.path()).expect("init");
+        a.transaction(|tx| {
+            for i in 0..n {
+                let meta = FindMeta {
+                    inventory_no: format!("F-{i:04}"),
+                    site: Some(if i % 2 == 0 { "Troy" } else { "Ur" }.into()),
+                    period: Some("LBA".into()),
+                    object_type: Some(if i % 3 == 0 { "bowl" } else { "jar" }.into()),
+                    ..Default::default()
+                };
+                let (id, _) = upsert_find(tx, &meta, "test")?;
+                insert_scan(tx, id, &scan(i, 1000 * (n - i), i % 5 == 0))?;
+            }
+            Ok::<_, CatalogueError>(())
+        })
+        .expect("insert");
+        (dir, a)
+    }
+
+    fn app(n: u64) -> (tempfile::TempDir, App) {
+        let (dir, a) = archive(n);
+        let (tx, _rx) = mpsc::channel();
+        (dir, App::new(a, &TuiOptions::default(), (80, 24), tx))
+    }
+
+    fn selected_inv(app: &App) -> &str {
+        app.selected().map_or("", |r| r.inventory_no.as_str())
+    }
+
+    #[test]
+    fn starts_on_the_first_find() {
+        let (_d, app) = app(30);
+        assert_eq!(app.message(), None);
+        assert_eq!(app.count(), 30);
+        assert_eq!(app.total(), 30);
+        assert_eq!(app.cursor(), 0);
+        assert_eq!(selected_inv(&app), "F-0000");
+        assert_eq!(
+            app.detail().map(|d| d.meta.inventory_no.as_str()),
+            Some("F-0000")
+        );
+    }
+
+    #[test]
+    fn cursor_moves_and_clamps() {
+        let (_d, mut app) = app(30);
+        update(&mut app, Action::Up);
+        assert_eq!(app.cursor(), 0);
+        for _ in 0..3 {
+            update(&mut app, Action::Down);
+        }
+        assert_eq!(selected_inv(&app), "F-0003");
+        assert_eq!(
+            app.detail().map(|d| d.meta.inventory_no.as_str()),
+            Some("F-0003")
+        );
+        update(&mut app, Action::Bottom);
+        assert_eq!(app.cursor(), 29);
+        update(&mut app, Action::Down);
+        assert_eq!(app.cursor(), 29);
+        // The last page is full: the cursor is on the last visible row.
+        assert_eq!(app.top(), 30 - app.page_rows());
+        update(&mut app, Action::Top);
+        assert_eq!((app.cursor(), app.top()), (0, 0));
+    }
+
+    #[test]
+    fn paging_moves_by_the_visible_rows() {
+        let (_d, mut app) = app(100);
+        let page = app.page_rows();
+        assert_eq!(page, 19);
+        update(&mut app, Action::PageDown);
+        assert_eq!((app.cursor(), app.top()), (page, page));
+        update(&mut app, Action::PageDown);
+        assert_eq!(app.cursor(), 2 * page);
+        update(&mut app, Action::PageUp);
+        assert_eq!((app.cursor(), app.top()), (page, page));
+        update(&mut app, Action::Bottom);
+        update(&mut app, Action::PageDown);
+        assert_eq!(app.cursor(), 99);
+        update(&mut app, Action::PageUp);
+        assert_eq!(app.cursor(), 99 - page);
+    }
+
+    #[test]
+    fn window_is_a_slice_and_reloads_only_when_left() {
+        let (_d, mut app) = app(1000);
+        let first = app.loaded_range();
+        assert_eq!(first.start, 0);
+        assert!(first.end < 1000, "loaded everything: {first:?}");
+        let q = app.queries();
+        update(&mut app, Action::Down);
+        update(&mut app, Action::Down);
+        // Only the two details were loaded, not the list.
+        assert_eq!(app.queries(), q + 2);
+        assert_eq!(app.loaded_range(), first);
+        update(&mut app, Action::Bottom);
+        let last = app.loaded_range();
+        assert_eq!(last.end, 1000);
+        assert!(last.start > 0);
+        assert_eq!(selected_inv(&app), "F-0999");
+        assert!(app.loaded_range().contains(&app.top()));
+    }
+
+    #[test]
+    fn search_applies_on_enter_and_cancels_on_esc() {
+        let (_d, mut app) = app(30);
+        update(&mut app, Action::SearchOpen);
+        assert_eq!(app.context(), Context::Search);
+        for c in "F-001".chars() {
+            update(&mut app, Action::SearchInput(c));
+        }
+        // Nothing applied while typing.
+        assert_eq!(app.count(), 30);
+        update(&mut app, Action::SearchApply);
+        assert_eq!(app.mode(), &Mode::Browse);
+        assert_eq!(app.search_text(), Some("F-001"));
+        assert_eq!(app.count(), 10);
+        assert_eq!(app.total(), 30);
+        assert_eq!(selected_inv(&app), "F-0010");
+
+        // Esc on the search line keeps the filter.
+        update(&mut app, Action::SearchOpen);
+        assert_eq!(
+            app.mode(),
+            &Mode::Search {
+                input: "F-001".into()
+            }
+        );
+        update(&mut app, Action::SearchBackspace);
+        update(&mut app, Action::SearchInput('2'));
+        update(&mut app, Action::SearchCancel);
+        assert_eq!(app.search_text(), Some("F-001"));
+        assert_eq!(app.count(), 10);
+
+        // Esc in the list clears it.
+        update(&mut app, Action::ClearFilter);
+        assert_eq!(app.search_text(), None);
+        assert_eq!(app.count(), 30);
+    }
+
+    #[test]
+    fn search_without_matches_and_empty_search() {
+        let (_d, mut app) = app(5);
+        update(&mut app, Action::SearchOpen);
+        for c in "nothing-like-this".chars() {
+            update(&mut app, Action::SearchInput(c));
+        }
+        update(&mut app, Action::SearchApply);
+        assert_eq!(app.count(), 0);
+        assert!(app.selected().is_none());
+        assert!(app.detail().is_none());
+        update(&mut app, Action::Down);
+        assert_eq!(app.cursor(), 0);
+        // An empty search shows everything again.
+        update(&mut app, Action::SearchOpen);
+        for _ in 0..40 {
+            update(&mut app, Action::SearchBackspace);
+        }
+        update(&mut app, Action::SearchApply);
+        assert_eq!(app.count(), 5);
+        assert_eq!(app.filter(), &FindFilter::default());
+    }
+
+    #[test]
+    fn sort_cycles_and_reverses_keeping_the_selection() {
+        let (_d, mut app) = app(30);
+        assert_eq!(app.sort().key, SortKey::InventoryNo);
+        update(&mut app, Action::Down);
+        update(&mut app, Action::Down);
+        update(&mut app, Action::SortReverse);
+        assert!(app.sort().descending);
+        assert_eq!(selected_inv(&app), "F-0002");
+        assert_eq!(app.cursor(), 27);
+        assert_eq!(app.row(0).map(|r| r.inventory_no.as_str()), Some("F-0029"));
+        update(&mut app, Action::SortNext);
+        assert_eq!(
+            app.sort(),
+            FindSort {
+                key: SortKey::Site,
+                descending: false
+            }
+        );
+        assert_eq!(app.cursor(), 0);
+        assert_eq!(app.selected().and_then(|r| r.site.as_deref()), Some("Troy"));
+        for _ in 0..SortKey::ALL.len() - 1 {
+            update(&mut app, Action::SortNext);
+        }
+        assert_eq!(app.sort().key, SortKey::InventoryNo);
+        // Triangles decrease with the number, so descending triangles = ascending numbers.
+        update(&mut app, Action::SortNext);
+        update(&mut app, Action::SortNext);
+        update(&mut app, Action::SortNext);
+        update(&mut app, Action::SortNext);
+        update(&mut app, Action::SortNext);
+        assert_eq!(app.sort().key, SortKey::Triangles);
+        assert_eq!(selected_inv(&app), "F-0029");
+    }
+
+    #[test]
+    fn focus_and_detail_scrolling() {
+        let (_d, mut app) = app(3);
+        update(&mut app, Action::ToggleFocus);
+        assert_eq!(app.focus(), Focus::Detail);
+        update(&mut app, Action::Down);
+        // The list cursor did not move.
+        assert_eq!(app.cursor(), 0);
+        let max = app.detail_max_scroll();
+        assert!(app.detail_scroll() <= max);
+        update(&mut app, Action::Bottom);
+        assert_eq!(app.detail_scroll(), max);
+        update(&mut app, Action::PageDown);
+        assert_eq!(app.detail_scroll(), max);
+        update(&mut app, Action::Top);
+        assert_eq!(app.detail_scroll(), 0);
+        update(&mut app, Action::FocusList);
+        assert_eq!(app.focus(), Focus::List);
+    }
+
+    #[test]
+    fn small_terminal_makes_the_detail_scroll() {
+        let (_d, mut app) = app(3);
+        update(&mut app, Action::Resize(80, 12));
+        update(&mut app, Action::ToggleFocus);
+        assert!(app.detail_max_scroll() > 0);
+        update(&mut app, Action::Down);
+        assert_eq!(app.detail_scroll(), 1);
+        // Growing the terminal clamps the scroll back.
+        update(&mut app, Action::Resize(200, 80));
+        assert_eq!(app.detail_scroll(), 0);
+    }
+
+    #[test]
+    fn help_quit_tick_and_redraw() {
+        let (_d, mut app) = app(3);
+        assert!(app.take_redraw());
+        assert!(!app.take_redraw());
+        update(&mut app, Action::Tick);
+        assert!(!app.take_redraw());
+        update(&mut app, Action::HelpOpen);
+        assert_eq!(app.context(), Context::Help);
+        assert!(app.take_redraw());
+        update(&mut app, Action::HelpClose);
+        assert_eq!(app.context(), Context::List);
+        assert!(!app.should_quit());
+        update(&mut app, Action::Quit);
+        assert!(app.should_quit());
+    }
+
+    #[test]
+    fn empty_archive() {
+        let (_d, mut app) = app(0);
+        assert_eq!(app.count(), 0);
+        for a in [
+            Action::Down,
+            Action::Bottom,
+            Action::PageDown,
+            Action::ToggleFocus,
+        ] {
+            update(&mut app, a);
+        }
+        assert_eq!(app.cursor(), 0);
+        assert_eq!(app.focus(), Focus::List);
+        assert!(app.message().is_none());
+    }
+
+    #[test]
+    fn failed_query_goes_to_the_message_line() {
+        let (_d, mut app) = app(3);
+        app.archive
+            .connection()
+            .execute_batch("DROP TABLE type_assignments")
+            .expect("drop");
+        update(&mut app, Action::Reload);
+        let msg = app.message().expect("a message");
+        assert_eq!(msg.level, Level::Error);
+        assert!(msg.text.contains("failed"), "{}", msg.text);
+        // The next key clears it (and the query fails again, so it comes back).
+        update(&mut app, Action::Down);
+        assert!(app.message().is_some());
+    }
+
+    #[test]
+    fn jobs_channel_reaches_the_loop() {
+        let (dir, a) = archive(1);
+        let (tx, rx) = mpsc::channel();
+        let app = App::new(a, &TuiOptions::default(), (80, 24), tx);
+        let sender = app.job_sender();
+        std::thread::spawn(move || sender.send(Action::Tick))
+            .join()
+            .expect("thread")
+            .expect("send");
+        assert_eq!(rx.recv().ok(), Some(Action::Tick));
+        drop(dir);
+    }
+}

@@ -1,0 +1,492 @@
+//! Key bindings: one table maps keys to [`Action`]s, and the help overlay and the footer hints
+//! are generated from the same table, so `?` always shows the keys that really work.
+
+use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
+
+use super::app::Action;
+
+/// Who has the keyboard: decides which bindings apply.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Context {
+    /// The finds list has the focus.
+    List,
+    /// The detail pane has the focus.
+    Detail,
+    /// The search line is open.
+    Search,
+    /// The help overlay is shown.
+    Help,
+}
+
+/// The group a binding belongs to (one section of the help overlay).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scope {
+    /// The list and the detail pane; movement keys act on the focused one.
+    Browse,
+    /// Only when the finds list has the focus.
+    List,
+    /// Only when the detail pane has the focus.
+    Detail,
+    /// While the search line is open.
+    Search,
+    /// While the help overlay is shown.
+    Help,
+    /// Everywhere, before any other binding.
+    Anywhere,
+}
+
+impl Scope {
+    /// The heading of the scope's section in the help overlay.
+    pub fn title(self) -> &'static str {
+        match self {
+            Scope::Browse => "Browsing (list or focused detail)",
+            Scope::List => "Finds list",
+            Scope::Detail => "Detail pane",
+            Scope::Search => "Search line",
+            Scope::Help => "Help",
+            Scope::Anywhere => "Anywhere",
+        }
+    }
+}
+
+impl Context {
+    /// The scopes whose bindings apply here, in the order they are tried.
+    pub fn scopes(self) -> &'static [Scope] {
+        match self {
+            Context::List => &[Scope::Anywhere, Scope::List, Scope::Browse],
+            Context::Detail => &[Scope::Anywhere, Scope::Detail, Scope::Browse],
+            Context::Search => &[Scope::Anywhere, Scope::Search],
+            Context::Help => &[Scope::Anywhere, Scope::Help],
+        }
+    }
+}
+
+/// A key of a binding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Key {
+    /// A key without Ctrl or Alt (Shift is part of the character for letters).
+    Code(KeyCode),
+    /// Ctrl plus a letter.
+    Ctrl(char),
+    /// Any printable character (typing into the search line).
+    Text,
+    /// Any key at all.
+    Any,
+}
+
+/// What a binding does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Bound {
+    /// Send this action.
+    Do(Action),
+    /// Insert the typed character into the search line.
+    Insert,
+}
+
+/// One row of the key table.
+#[derive(Debug, Clone, Copy)]
+pub struct Binding {
+    pub scope: Scope,
+    pub keys: &'static [Key],
+    pub action: Bound,
+    /// The line in the help overlay.
+    pub help: &'static str,
+    /// `(keys, what)` for the footer line, if the binding is worth a hint there.
+    pub hint: Option<(&'static str, &'static str)>,
+}
+
+const fn bind(
+    scope: Scope,
+    keys: &'static [Key],
+    action: Action,
+    help: &'static str,
+    hint: Option<(&'static str, &'static str)>,
+) -> Binding {
+    Binding {
+        scope,
+        keys,
+        action: Bound::Do(action),
+        help,
+        hint,
+    }
+}
+
+use Key::{Code, Ctrl};
+use KeyCode::Char;
+
+/// The key table, in help order.
+pub const BINDINGS: &[Binding] = &[
+    bind(
+        Scope::Browse,
+        &[Code(KeyCode::Up), Code(Char('k'))],
+        Action::Up,
+        "move up (scroll the detail when focused)",
+        None,
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(KeyCode::Down), Code(Char('j'))],
+        Action::Down,
+        "move down (scroll the detail when focused)",
+        Some(("↑↓", "move")),
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(KeyCode::PageUp), Ctrl('u')],
+        Action::PageUp,
+        "one page up",
+        None,
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(KeyCode::PageDown), Ctrl('d')],
+        Action::PageDown,
+        "one page down",
+        Some(("PgDn", "page")),
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(KeyCode::Home), Code(Char('g'))],
+        Action::Top,
+        "first find / top of the detail",
+        None,
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(KeyCode::End), Code(Char('G'))],
+        Action::Bottom,
+        "last find / end of the detail",
+        None,
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(KeyCode::Tab), Code(KeyCode::BackTab)],
+        Action::ToggleFocus,
+        "switch focus between list and detail",
+        Some(("Tab", "detail")),
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(Char('/'))],
+        Action::SearchOpen,
+        "search finds (all descriptive fields)",
+        Some(("/", "search")),
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(Char('s'))],
+        Action::SortNext,
+        "sort by the next column",
+        Some(("s", "sort")),
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(Char('S'))],
+        Action::SortReverse,
+        "reverse the sort order",
+        Some(("S", "reverse")),
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(Char('r'))],
+        Action::Reload,
+        "reload from the catalogue",
+        None,
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(Char('?'))],
+        Action::HelpOpen,
+        "this help",
+        Some(("?", "help")),
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(Char('q'))],
+        Action::Quit,
+        "quit",
+        Some(("q", "quit")),
+    ),
+    bind(
+        Scope::List,
+        &[Code(KeyCode::Esc)],
+        Action::ClearFilter,
+        "clear the search filter",
+        None,
+    ),
+    bind(
+        Scope::Detail,
+        &[Code(KeyCode::Esc)],
+        Action::FocusList,
+        "back to the list",
+        None,
+    ),
+    Binding {
+        scope: Scope::Search,
+        keys: &[Key::Text],
+        action: Bound::Insert,
+        help: "type the search words",
+        hint: None,
+    },
+    bind(
+        Scope::Search,
+        &[Code(KeyCode::Backspace)],
+        Action::SearchBackspace,
+        "delete the last character",
+        None,
+    ),
+    bind(
+        Scope::Search,
+        &[Code(KeyCode::Enter)],
+        Action::SearchApply,
+        "apply the search (empty: show all)",
+        Some(("Enter", "apply")),
+    ),
+    bind(
+        Scope::Search,
+        &[Code(KeyCode::Esc)],
+        Action::SearchCancel,
+        "close without changing the filter",
+        Some(("Esc", "cancel")),
+    ),
+    bind(
+        Scope::Help,
+        &[Key::Any],
+        Action::HelpClose,
+        "close the help",
+        None,
+    ),
+    bind(Scope::Anywhere, &[Ctrl('c')], Action::Quit, "quit", None),
+];
+
+/// The action for a key event in `context`, if any binding takes it.
+pub fn action_for(context: Context, event: &KeyEvent) -> Option<Action> {
+    if event.kind == KeyEventKind::Release {
+        return None;
+    }
+    for scope in context.scopes() {
+        for binding in BINDINGS.iter().filter(|b| b.scope == *scope) {
+            for key in binding.keys {
+                if let Some(action) = matches(*key, binding.action, event) {
+                    return Some(action);
+                }
+            }
+        }
+    }
+    None
+}
+
+fn matches(key: Key, bound: Bound, event: &KeyEvent) -> Option<Action> {
+    let ctrl_or_alt = event
+        .modifiers
+        .intersects(KeyModifiers::CONTROL | KeyModifiers::ALT);
+    let hit = match key {
+        Key::Code(code) => !ctrl_or_alt && event.code == code,
+        Key::Ctrl(c) => {
+            event.modifiers.contains(KeyModifiers::CONTROL)
+                && matches!(event.code, KeyCode::Char(e) if e.eq_ignore_ascii_case(&c))
+        }
+        Key::Text => !ctrl_or_alt && matches!(event.code, KeyCode::Char(_)),
+        Key::Any => true,
+    };
+    if !hit {
+        return None;
+    }
+    match bound {
+        Bound::Do(action) => Some(action),
+        Bound::Insert => match event.code {
+            KeyCode::Char(c) => Some(Action::SearchInput(c)),
+            _ => None,
+        },
+    }
+}
+
+/// How a key is written in the help and the footer.
+pub fn key_label(key: Key) -> String {
+    match key {
+        Key::Code(code) => code_label(code),
+        Key::Ctrl(c) => format!("Ctrl-{c}"),
+        Key::Text => "text".to_string(),
+        Key::Any => "any key".to_string(),
+    }
+}
+
+fn code_label(code: KeyCode) -> String {
+    match code {
+        KeyCode::Up => "↑".into(),
+        KeyCode::Down => "↓".into(),
+        KeyCode::Left => "←".into(),
+        KeyCode::Right => "→".into(),
+        KeyCode::PageUp => "PgUp".into(),
+        KeyCode::PageDown => "PgDn".into(),
+        KeyCode::Home => "Home".into(),
+        KeyCode::End => "End".into(),
+        KeyCode::Tab => "Tab".into(),
+        KeyCode::BackTab => "Shift-Tab".into(),
+        KeyCode::Esc => "Esc".into(),
+        KeyCode::Enter => "Enter".into(),
+        KeyCode::Backspace => "Backspace".into(),
+        KeyCode::Char(' ') => "Space".into(),
+        KeyCode::Char(c) => c.to_string(),
+        other => format!("{other:?}"),
+    }
+}
+
+/// One section of the help overlay.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct HelpSection {
+    pub scope: Scope,
+    /// Whether the section applies where help was opened from.
+    pub active: bool,
+    /// `(keys, what they do)`.
+    pub entries: Vec<(String, &'static str)>,
+}
+
+/// The help overlay's sections, generated from [`BINDINGS`]; `context` is where help was
+/// opened from (its sections are marked active). The help overlay's own section is left out.
+pub fn help_sections(context: Context) -> Vec<HelpSection> {
+    const ORDER: [Scope; 5] = [
+        Scope::Browse,
+        Scope::List,
+        Scope::Detail,
+        Scope::Search,
+        Scope::Anywhere,
+    ];
+    ORDER
+        .iter()
+        .map(|&scope| HelpSection {
+            scope,
+            active: context.scopes().contains(&scope),
+            entries: BINDINGS
+                .iter()
+                .filter(|b| b.scope == scope)
+                .map(|b| {
+                    let keys: Vec<String> = b.keys.iter().map(|k| key_label(*k)).collect();
+                    (keys.join(" "), b.help)
+                })
+                .collect(),
+        })
+        .collect()
+}
+
+/// The footer's `(keys, what)` hints for `context`, from [`BINDINGS`].
+pub fn hints(context: Context) -> Vec<(&'static str, &'static str)> {
+    context
+        .scopes()
+        .iter()
+        .rev()
+        .flat_map(|scope| BINDINGS.iter().filter(move |b| b.scope == *scope))
+        .filter_map(|b| b.hint)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn key(code: KeyCode) -> KeyEvent {
+        KeyEvent::new(code, KeyModifiers::NONE)
+    }
+
+    fn ctrl(c: char) -> KeyEvent {
+        KeyEvent::new(KeyCode::Char(c), KeyModifiers::CONTROL)
+    }
+
+    #[test]
+    fn movement_keys() {
+        for ctx in [Context::List, Context::Detail] {
+            assert_eq!(action_for(ctx, &key(KeyCode::Down)), Some(Action::Down));
+            assert_eq!(action_for(ctx, &key(Char('j'))), Some(Action::Down));
+            assert_eq!(action_for(ctx, &key(Char('k'))), Some(Action::Up));
+            assert_eq!(action_for(ctx, &ctrl('d')), Some(Action::PageDown));
+            assert_eq!(action_for(ctx, &ctrl('u')), Some(Action::PageUp));
+            assert_eq!(action_for(ctx, &key(Char('g'))), Some(Action::Top));
+            assert_eq!(action_for(ctx, &key(KeyCode::End)), Some(Action::Bottom));
+        }
+    }
+
+    #[test]
+    fn shifted_letters_and_ctrl_c() {
+        let shifted = KeyEvent::new(Char('G'), KeyModifiers::SHIFT);
+        assert_eq!(action_for(Context::List, &shifted), Some(Action::Bottom));
+        let sort = KeyEvent::new(Char('S'), KeyModifiers::SHIFT);
+        assert_eq!(action_for(Context::List, &sort), Some(Action::SortReverse));
+        for ctx in [
+            Context::List,
+            Context::Detail,
+            Context::Search,
+            Context::Help,
+        ] {
+            assert_eq!(action_for(ctx, &ctrl('c')), Some(Action::Quit), "{ctx:?}");
+        }
+        // Ctrl-j is not j.
+        assert_eq!(action_for(Context::List, &ctrl('j')), None);
+    }
+
+    #[test]
+    fn search_line_takes_text() {
+        assert_eq!(
+            action_for(Context::Search, &key(Char('q'))),
+            Some(Action::SearchInput('q'))
+        );
+        assert_eq!(
+            action_for(Context::Search, &key(Char('/'))),
+            Some(Action::SearchInput('/'))
+        );
+        assert_eq!(
+            action_for(Context::Search, &key(KeyCode::Esc)),
+            Some(Action::SearchCancel)
+        );
+        assert_eq!(
+            action_for(Context::Search, &key(KeyCode::Enter)),
+            Some(Action::SearchApply)
+        );
+        assert_eq!(action_for(Context::Search, &key(KeyCode::Down)), None);
+    }
+
+    #[test]
+    fn esc_depends_on_focus_and_help_closes_on_anything() {
+        assert_eq!(
+            action_for(Context::List, &key(KeyCode::Esc)),
+            Some(Action::ClearFilter)
+        );
+        assert_eq!(
+            action_for(Context::Detail, &key(KeyCode::Esc)),
+            Some(Action::FocusList)
+        );
+        assert_eq!(
+            action_for(Context::Help, &key(Char('x'))),
+            Some(Action::HelpClose)
+        );
+        let release = KeyEvent {
+            kind: KeyEventKind::Release,
+            ..key(Char('j'))
+        };
+        assert_eq!(action_for(Context::List, &release), None);
+    }
+
+    #[test]
+    fn help_lists_every_binding_of_the_table() {
+        let sections = help_sections(Context::List);
+        let listed: usize = sections.iter().map(|s| s.entries.len()).sum();
+        let in_table = BINDINGS.iter().filter(|b| b.scope != Scope::Help).count();
+        assert_eq!(listed, in_table);
+        let browse = &sections[0];
+        assert!(browse.active);
+        assert!(
+            browse
+                .entries
+                .contains(&("↑ k".to_string(), BINDINGS[0].help))
+        );
+        assert!(
+            !sections
+                .iter()
+                .any(|s| s.scope == Scope::Detail && s.active)
+        );
+        assert!(hints(Context::List).contains(&("/", "search")));
+        assert_eq!(
+            hints(Context::Search),
+            vec![("Enter", "apply"), ("Esc", "cancel")]
+        );
+    }
+}

@@ -1,0 +1,304 @@
+//! The finds-list page query the TUI scrolls with.
+//!
+//! It returns the same rows as `Archive::list_finds`, but in two steps so that a page deep in
+//! a 100k-find archive stays cheap: first the ids of the page (only the sort expression is
+//! evaluated for the skipped rows; sorting by inventory number walks the `inventory_no`
+//! index), then the summary columns (type, latest scan, state, warnings) for those ids only.
+//! Filters mean what they mean for `Archive::count_finds` (tested against it below).
+
+use std::collections::HashMap;
+
+use rusqlite::{Connection, params_from_iter};
+
+use crate::catalogue::{FindFilter, FindSort, FindState, FindSummary, SortKey};
+
+/// The SQL sort expression of a key (ties are broken by inventory number, then id).
+fn order_expr(key: SortKey) -> &'static str {
+    match key {
+        // Binary order: the UNIQUE index on inventory_no serves it.
+        SortKey::InventoryNo => "f.inventory_no",
+        SortKey::Site => "f.site COLLATE NOCASE",
+        SortKey::Period => "f.period COLLATE NOCASE",
+        SortKey::ObjectType => "f.object_type COLLATE NOCASE",
+        SortKey::TypeName => {
+            "(SELECT t.name FROM type_assignments a JOIN types t ON t.id = a.type_id \
+              WHERE a.find_id = f.id) COLLATE NOCASE"
+        }
+        SortKey::Triangles => {
+            "(SELECT s.faces FROM scans s WHERE s.find_id = f.id ORDER BY s.id DESC LIMIT 1)"
+        }
+        SortKey::State => STATE_SQL,
+    }
+}
+
+const STATE_SQL: &str = "(CASE \
+    WHEN (SELECT state FROM jobs j WHERE j.find_id = f.id ORDER BY j.id DESC LIMIT 1) = 'failed' \
+      THEN 3 \
+    WHEN EXISTS (SELECT 1 FROM measurements m WHERE m.find_id = f.id) THEN 2 \
+    WHEN EXISTS (SELECT 1 FROM scans s WHERE s.find_id = f.id) THEN 1 \
+    ELSE 0 END)";
+
+fn state_from_code(code: i64) -> FindState {
+    match code {
+        1 => FindState::Imported,
+        2 => FindState::Measured,
+        3 => FindState::Failed,
+        _ => FindState::NoScan,
+    }
+}
+
+/// SQL condition and bound arguments for a filter (the catalogue's semantics: substrings,
+/// case-insensitive, LIKE wildcards in user text taken literally, every word of `text` must
+/// occur in some descriptive field).
+fn filter_sql(filter: &FindFilter) -> (String, Vec<String>) {
+    fn like(s: &str) -> String {
+        let escaped = s
+            .trim()
+            .replace('\\', "\\\\")
+            .replace('%', "\\%")
+            .replace('_', "\\_");
+        format!("%{escaped}%")
+    }
+    let mut conds = vec!["1".to_string()];
+    let mut args = Vec::new();
+    let fields = [
+        ("f.site", &filter.site),
+        ("f.period", &filter.period),
+        ("f.object_type", &filter.object_type),
+        (
+            "(SELECT t.name FROM type_assignments a JOIN types t ON t.id = a.type_id \
+              WHERE a.find_id = f.id)",
+            &filter.type_name,
+        ),
+    ];
+    for (col, value) in fields {
+        if let Some(v) = value.as_deref().filter(|v| !v.trim().is_empty()) {
+            args.push(like(v));
+            conds.push(format!("{col} LIKE ?{} ESCAPE '\\'", args.len()));
+        }
+    }
+    if let Some(text) = filter.text.as_deref() {
+        for word in text.split_whitespace() {
+            args.push(like(word));
+            let n = args.len();
+            let any: Vec<String> = [
+                "inventory_no",
+                "site",
+                "context",
+                "period",
+                "material",
+                "object_type",
+                "description",
+                "attributes",
+            ]
+            .iter()
+            .map(|c| format!("f.{c} LIKE ?{n} ESCAPE '\\'"))
+            .collect();
+            conds.push(format!("({})", any.join(" OR ")));
+        }
+    }
+    (conds.join(" AND "), args)
+}
+
+/// The SQL of the first step (the ids of one page), for tests of its query plan.
+pub(crate) fn page_ids_sql(filter: &FindFilter, sort: FindSort) -> (String, Vec<String>) {
+    let (cond, args) = filter_sql(filter);
+    let dir = if sort.descending { "DESC" } else { "ASC" };
+    // Inventory numbers are unique, so they settle every tie.
+    let order = match sort.key {
+        SortKey::InventoryNo => format!("f.inventory_no {dir}"),
+        key => format!("{} {dir}, f.inventory_no {dir}", order_expr(key)),
+    };
+    (
+        format!(
+            "SELECT f.id FROM finds f WHERE {cond} ORDER BY {order} \
+             LIMIT ?{} OFFSET ?{}",
+            args.len() + 1,
+            args.len() + 2
+        ),
+        args,
+    )
+}
+
+/// One page of the finds list: at most `limit` rows from list position `offset`.
+pub fn list_page(
+    conn: &Connection,
+    filter: &FindFilter,
+    sort: FindSort,
+    offset: u64,
+    limit: u64,
+) -> rusqlite::Result<Vec<FindSummary>> {
+    let (sql, args) = page_ids_sql(filter, sort);
+    let clamp = |v: u64| i64::try_from(v).unwrap_or(i64::MAX).to_string();
+    let bound = args
+        .into_iter()
+        .chain([clamp(limit), clamp(offset)])
+        .collect::<Vec<_>>();
+    let mut st = conn.prepare_cached(&sql)?;
+    let ids = st
+        .query_map(params_from_iter(bound.iter()), |r| r.get::<_, i64>(0))?
+        .collect::<rusqlite::Result<Vec<i64>>>()?;
+    if ids.is_empty() {
+        return Ok(Vec::new());
+    }
+    let ids_json = serde_json::to_string(&ids).unwrap_or_else(|_| "[]".into());
+    let mut st = conn.prepare_cached(&format!(
+        "SELECT f.id, f.inventory_no, f.site, f.period, f.object_type,
+                (SELECT t.name FROM type_assignments a JOIN types t ON t.id = a.type_id
+                  WHERE a.find_id = f.id),
+                ls.faces,
+                {STATE_SQL},
+                coalesce(json_array_length(ls.warnings), 0)
+           FROM json_each(?1) page
+           JOIN finds f ON f.id = page.value
+           LEFT JOIN scans ls ON ls.id =
+                (SELECT max(s2.id) FROM scans s2 WHERE s2.find_id = f.id)"
+    ))?;
+    let mut by_id: HashMap<i64, FindSummary> = st
+        .query_map([ids_json], |r| {
+            Ok(FindSummary {
+                id: r.get(0)?,
+                inventory_no: r.get(1)?,
+                site: r.get(2)?,
+                period: r.get(3)?,
+                object_type: r.get(4)?,
+                type_name: r.get(5)?,
+                triangles: r.get::<_, Option<i64>>(6)?.map(|v| v.max(0) as u64),
+                state: state_from_code(r.get(7)?),
+                warnings: r.get::<_, i64>(8)?.clamp(0, i64::from(u32::MAX)) as u32,
+            })
+        })?
+        .map(|row| row.map(|s| (s.id, s)))
+        .collect::<rusqlite::Result<_>>()?;
+    Ok(ids.iter().filter_map(|id| by_id.remove(id)).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::catalogue::{Archive, CatalogueError, FindMeta, upsert_find};
+
+    fn archive() -> (tempfile::TempDir, Archive) {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let mut a = Archive::init(dir.path()).expect("init");
+        a.transaction(|tx| {
+            for i in 0..30 {
+                let meta = FindMeta {
+                    inventory_no: format!("F-{i:03}"),
+                    site: Some(if i % 3 == 0 { "Hill" } else { "Valley" }.into()),
+                    period: Some(if i < 10 { "Ha A1" } else { "Ha B" }.into()),
+                    object_type: Some(if i % 2 == 0 { "bowl" } else { "cup" }.into()),
+                    description: (i == 7).then(|| "zigzag band of 5% dots".into()),
+                    attributes: vec![("colour".into(), format!("red {i}"))],
+                    ..FindMeta::default()
+                };
+                upsert_find(tx, &meta, "test")?;
+            }
+            Ok::<_, CatalogueError>(())
+        })
+        .expect("insert");
+        (dir, a)
+    }
+
+    fn invs(rows: &[FindSummary]) -> Vec<&str> {
+        rows.iter().map(|r| r.inventory_no.as_str()).collect()
+    }
+
+    #[test]
+    fn pages_in_order() {
+        let (_d, a) = archive();
+        let c = a.connection();
+        let all = FindFilter::default();
+        let page = list_page(c, &all, FindSort::default(), 10, 3).expect("page");
+        assert_eq!(invs(&page), ["F-010", "F-011", "F-012"]);
+        let desc = FindSort {
+            key: SortKey::InventoryNo,
+            descending: true,
+        };
+        assert_eq!(
+            invs(&list_page(c, &all, desc, 0, 2).expect("desc")),
+            ["F-029", "F-028"]
+        );
+        let by_site = FindSort {
+            key: SortKey::Site,
+            descending: false,
+        };
+        let page = list_page(c, &all, by_site, 0, 11).expect("site");
+        assert!(page[..10].iter().all(|r| r.site.as_deref() == Some("Hill")));
+        assert_eq!(page[10].site.as_deref(), Some("Valley"));
+        assert_eq!(page[0].state, FindState::NoScan);
+        assert!(list_page(c, &all, desc, 30, 10).expect("past").is_empty());
+        for key in SortKey::ALL {
+            for descending in [false, true] {
+                let sort = FindSort { key, descending };
+                let rows = list_page(c, &all, sort, 0, 100).expect("all");
+                assert_eq!(rows.len(), 30, "{sort:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn filters_match_count_finds() {
+        let (_d, a) = archive();
+        let filters = [
+            FindFilter::default(),
+            FindFilter {
+                text: Some("ZIGZAG dots".into()),
+                ..FindFilter::default()
+            },
+            FindFilter {
+                text: Some("5%".into()),
+                ..FindFilter::default()
+            },
+            FindFilter {
+                text: Some("%".into()),
+                ..FindFilter::default()
+            },
+            FindFilter {
+                text: Some("red 1".into()),
+                ..FindFilter::default()
+            },
+            FindFilter {
+                site: Some("hill".into()),
+                period: Some("a1".into()),
+                ..FindFilter::default()
+            },
+            FindFilter {
+                object_type: Some("cup".into()),
+                text: Some("valley".into()),
+                ..FindFilter::default()
+            },
+        ];
+        for f in &filters {
+            let n = a.count_finds(f).expect("count");
+            let rows = list_page(a.connection(), f, FindSort::default(), 0, 1000).expect("page");
+            assert_eq!(rows.len() as u64, n, "{f:?}");
+        }
+        let zig = list_page(a.connection(), &filters[1], FindSort::default(), 0, 10).expect("z");
+        assert_eq!(invs(&zig), ["F-007"]);
+    }
+
+    #[test]
+    fn inventory_order_walks_the_index() {
+        let (_d, a) = archive();
+        for descending in [false, true] {
+            let sort = FindSort {
+                key: SortKey::InventoryNo,
+                descending,
+            };
+            let (sql, _) = page_ids_sql(&FindFilter::default(), sort);
+            let mut st = a
+                .connection()
+                .prepare(&format!("EXPLAIN QUERY PLAN {sql}"))
+                .expect("explain");
+            let plan: Vec<String> = st
+                .query_map(["10", "0"], |r| r.get::<_, String>(3))
+                .expect("plan")
+                .collect::<rusqlite::Result<_>>()
+                .expect("rows");
+            let plan = plan.join("\n");
+            assert!(plan.contains("INDEX"), "{plan}");
+            assert!(!plan.contains("TEMP B-TREE"), "{plan}");
+        }
+    }
+}

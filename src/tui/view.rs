@@ -1,0 +1,716 @@
+//! Drawing: `view` renders the whole screen from the [`App`] state alone (no database access).
+
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Rect};
+use ratatui::style::Style;
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Block, BorderType, Cell, Clear, Paragraph, Row, Table};
+
+use super::app::{App, Focus, Level, Mode};
+use super::keys::{self, Context, HelpSection};
+use super::layout;
+use super::text::{self, fit, truncate, width};
+use super::theme::Theme;
+use crate::catalogue::{FindDetail, FindState, FindSummary, ScanRecord, SortKey};
+
+/// Draw the screen.
+pub fn view(app: &App, frame: &mut Frame) {
+    let area = frame.area();
+    let areas = layout::areas(area, app.message().is_some());
+    draw_status(app, frame, areas.status);
+    if let Some(rect) = areas.message {
+        draw_message(app, frame, rect);
+    }
+    draw_list(app, frame, areas.list);
+    draw_detail(app, frame, areas.detail);
+    draw_footer(app, frame, areas.footer);
+    if *app.mode() == Mode::Help {
+        draw_help(app, frame, area);
+    }
+}
+
+/// "12 finds", "1 find", "3 of 12 finds".
+pub fn count_label(app: &App) -> String {
+    let noun = |n: u64| if n == 1 { "find" } else { "finds" };
+    if app.count() == app.total() && app.search_text().is_none() {
+        format!("{} {}", text::thousands(app.total()), noun(app.total()))
+    } else {
+        format!(
+            "{} of {} {}",
+            text::thousands(app.count()),
+            text::thousands(app.total()),
+            noun(app.total())
+        )
+    }
+}
+
+fn sort_arrow(descending: bool) -> &'static str {
+    if descending { "▼" } else { "▲" }
+}
+
+fn draw_status(app: &App, frame: &mut Frame, rect: Rect) {
+    let theme = app.theme();
+    let style = theme.status_bar();
+    let sort = app.sort();
+    let mut right = count_label(app);
+    if let Some(t) = app.search_text() {
+        right.push_str(&format!("  search “{}”", truncate(t, 20)));
+    }
+    right.push_str(&format!(
+        "  sort {} {} ",
+        sort.key.label(),
+        sort_arrow(sort.descending)
+    ));
+    let title = " sherd ";
+    let room = usize::from(rect.width).saturating_sub(width(title) + width(&right) + 1);
+    let path = text::truncate_start(app.root_label(), room);
+    let pad = usize::from(rect.width).saturating_sub(width(title) + width(&path) + width(&right));
+    let line = Line::from(vec![
+        Span::styled(title, style.patch(theme.strong())),
+        Span::styled(path, style),
+        Span::styled(" ".repeat(pad), style),
+        Span::styled(right, style),
+    ]);
+    frame.render_widget(Paragraph::new(line).style(style), rect);
+}
+
+fn draw_message(app: &App, frame: &mut Frame, rect: Rect) {
+    let Some(msg) = app.message() else { return };
+    let theme = app.theme();
+    let (style, mark) = match msg.level {
+        Level::Error => (theme.error_bar(), "✗ "),
+        Level::Info => (theme.info_bar(), ""),
+    };
+    let body = truncate(&format!(" {mark}{}", msg.text), usize::from(rect.width));
+    frame.render_widget(Paragraph::new(body).style(style), rect);
+}
+
+fn pane_block(theme: Theme, title: &str, focused: bool) -> Block<'static> {
+    let block = Block::bordered().title(format!(" {title} "));
+    if focused {
+        block
+            .border_type(BorderType::Thick)
+            .border_style(theme.border_focused())
+            .title_style(theme.strong())
+    } else {
+        block.border_style(theme.border())
+    }
+}
+
+/// Widths of the list's columns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Columns {
+    inventory: u16,
+    kind: u16,
+    site: u16,
+    period: u16,
+    triangles: u16,
+    state: u16,
+}
+
+impl Columns {
+    const MARKER: u16 = 1;
+    const GAPS: u16 = 6;
+
+    /// Share `width` columns: inventory numbers first, then full state words, then the rest.
+    fn for_width(width: u16) -> Columns {
+        let mut c = Columns {
+            inventory: 8,
+            kind: 4,
+            site: 4,
+            period: 4,
+            triangles: 4,
+            state: 4,
+        };
+        let used = Self::MARKER + Self::GAPS + c.sum();
+        let mut spare = width.saturating_sub(used);
+        let grow = |w: &mut u16, to: u16, spare: &mut u16| {
+            let by = to.saturating_sub(*w).min(*spare);
+            *w += by;
+            *spare -= by;
+        };
+        grow(&mut c.inventory, 14, &mut spare);
+        if spare >= 4 {
+            grow(&mut c.state, 8, &mut spare);
+        }
+        // Then one column at a time, round robin, up to a comfortable width...
+        let prefs = [14u16, 12, 12];
+        while spare > 0 {
+            let before = spare;
+            for (i, pref) in prefs.iter().enumerate() {
+                let w = match i {
+                    0 => &mut c.site,
+                    1 => &mut c.kind,
+                    _ => &mut c.period,
+                };
+                if spare > 0 && *w < *pref {
+                    *w += 1;
+                    spare -= 1;
+                }
+            }
+            if spare == before {
+                break;
+            }
+        }
+        // ... and what is left to the inventory number and the site.
+        grow(&mut c.inventory, 20, &mut spare);
+        c.site += spare;
+        c
+    }
+
+    fn sum(&self) -> u16 {
+        self.inventory + self.kind + self.site + self.period + self.triangles + self.state
+    }
+
+    fn constraints(&self) -> [Constraint; 7] {
+        [
+            Constraint::Length(Self::MARKER),
+            Constraint::Length(self.inventory),
+            Constraint::Length(self.kind),
+            Constraint::Length(self.site),
+            Constraint::Length(self.period),
+            Constraint::Length(self.triangles),
+            Constraint::Length(self.state),
+        ]
+    }
+}
+
+fn state_label(state: FindState, long: bool) -> &'static str {
+    match (state, long) {
+        (_, true) => state.as_str(),
+        (FindState::NoScan, false) => "—",
+        (FindState::Imported, false) => "imp",
+        (FindState::Measured, false) => "meas",
+        (FindState::Failed, false) => "FAIL",
+    }
+}
+
+fn state_style(theme: Theme, state: FindState) -> Style {
+    match state {
+        FindState::NoScan => theme.dim(),
+        FindState::Imported => theme.normal(),
+        FindState::Measured => theme.good(),
+        FindState::Failed => theme.error(),
+    }
+}
+
+fn list_row<'a>(theme: Theme, r: &FindSummary, cols: &Columns) -> Row<'a> {
+    let cell = |s: Option<&str>, w: u16| Cell::from(truncate(s.unwrap_or(""), usize::from(w)));
+    let marker = if r.warnings > 0 {
+        Cell::from(Span::styled("!", theme.warning()))
+    } else {
+        Cell::from(" ")
+    };
+    let tris_w = usize::from(cols.triangles);
+    let triangles = match r.triangles {
+        Some(n) => Cell::from(format!("{:>tris_w$}", text::compact(n))),
+        None => Cell::from(Span::styled(format!("{:>tris_w$}", "—"), theme.dim())),
+    };
+    let state = Cell::from(Span::styled(
+        state_label(r.state, cols.state >= 8),
+        state_style(theme, r.state),
+    ));
+    Row::new(vec![
+        marker,
+        cell(Some(&r.inventory_no), cols.inventory),
+        cell(r.object_type.as_deref(), cols.kind),
+        cell(r.site.as_deref(), cols.site),
+        cell(r.period.as_deref(), cols.period),
+        triangles,
+        state,
+    ])
+}
+
+fn header_row<'a>(app: &App, cols: &Columns) -> Row<'a> {
+    let sort = app.sort();
+    let label = |name: &str, key: SortKey, w: u16| {
+        let w = usize::from(w);
+        if sort.key == key {
+            format!(
+                "{}{}",
+                truncate(name, w.saturating_sub(1)),
+                sort_arrow(sort.descending)
+            )
+        } else {
+            truncate(name, w)
+        }
+    };
+    Row::new(vec![
+        String::new(),
+        label("Inventory", SortKey::InventoryNo, cols.inventory),
+        label("Type", SortKey::ObjectType, cols.kind),
+        label("Site", SortKey::Site, cols.site),
+        label("Period", SortKey::Period, cols.period),
+        label("Tris", SortKey::Triangles, cols.triangles),
+        label("State", SortKey::State, cols.state),
+    ])
+    .style(app.theme().header())
+}
+
+fn draw_list(app: &App, frame: &mut Frame, rect: Rect) {
+    let theme = app.theme();
+    let focused = app.focus() == Focus::List && *app.mode() != Mode::Help;
+    let mut block = pane_block(theme, "Finds", focused);
+    if app.count() > 0 {
+        block = block.title_bottom(
+            Line::from(format!(
+                " {}/{} ",
+                text::thousands(app.cursor() + 1),
+                text::thousands(app.count())
+            ))
+            .right_aligned(),
+        );
+    }
+    let inner = block.inner(rect);
+    if app.count() == 0 {
+        frame.render_widget(block, rect);
+        let lines = if app.total() == 0 {
+            vec![
+                Line::styled("This archive has no finds yet.", theme.strong()),
+                Line::default(),
+                Line::from("Import scans with"),
+                Line::styled("sherd import", theme.strong()),
+            ]
+        } else {
+            vec![
+                Line::styled(
+                    format!("No find matches “{}”.", app.search_text().unwrap_or("")),
+                    theme.strong(),
+                ),
+                Line::default(),
+                Line::from("Esc clears the search,"),
+                Line::from("/ edits it."),
+            ]
+        };
+        let top = inner.height.saturating_sub(lines.len() as u16) / 2;
+        let body = Rect::new(
+            inner.x,
+            inner.y + top,
+            inner.width,
+            inner.height.saturating_sub(top),
+        );
+        frame.render_widget(Paragraph::new(lines).centered(), body);
+        return;
+    }
+    let cols = Columns::for_width(inner.width);
+    let visible = layout::list_rows(rect) as u64;
+    let end = (app.top() + visible).min(app.count());
+    let selected_style = if focused || *app.mode() == Mode::Help {
+        theme.selected()
+    } else {
+        theme.selected_unfocused()
+    };
+    let rows: Vec<Row> = (app.top()..end)
+        .map(|pos| {
+            let row = match app.row(pos) {
+                Some(r) => list_row(theme, r, &cols),
+                None => Row::new(vec![Cell::from(""), Cell::from("…")]),
+            };
+            if pos == app.cursor() {
+                row.style(selected_style)
+            } else {
+                row
+            }
+        })
+        .collect();
+    let table = Table::new(rows, cols.constraints())
+        .header(header_row(app, &cols))
+        .column_spacing(1)
+        .block(block);
+    frame.render_widget(table, rect);
+}
+
+/// Width of the label column in the detail pane.
+const LABEL: usize = 11;
+
+/// A `label  value` line: the value's parts are styled and cut to the pane's width.
+fn field(theme: Theme, w: usize, label: &str, parts: Vec<(String, Style)>) -> Line<'static> {
+    let label_w = LABEL.min(w / 3);
+    let mut spans = vec![Span::styled(fit(label, label_w), theme.dim())];
+    let mut room = w.saturating_sub(label_w);
+    for (s, style) in parts {
+        if room == 0 {
+            break;
+        }
+        let cut = truncate(&s, room);
+        room = room.saturating_sub(width(&cut));
+        spans.push(Span::styled(cut, style));
+    }
+    Line::from(spans)
+}
+
+fn plain(theme: Theme, w: usize, label: &str, value: impl Into<String>) -> Line<'static> {
+    field(theme, w, label, vec![(value.into(), theme.normal())])
+}
+
+fn heading(theme: Theme, w: usize, s: &str) -> Line<'static> {
+    Line::styled(truncate(s, w), theme.strong())
+}
+
+fn scan_lines(theme: Theme, w: usize, scan: &ScanRecord, lines: &mut Vec<Line<'static>>) {
+    lines.push(plain(theme, w, "File", scan.original_name.clone()));
+    lines.push(plain(theme, w, "Format", scan.format.clone()));
+    let mut units = vec![(scan.units.clone(), theme.normal())];
+    if scan.units_guessed {
+        units.push((" (guessed)".into(), theme.warning()));
+    }
+    lines.push(field(theme, w, "Units", units));
+    lines.push(plain(theme, w, "Vertices", text::thousands(scan.vertices)));
+    if scan.point_cloud {
+        lines.push(field(
+            theme,
+            w,
+            "Faces",
+            vec![("none (point cloud)".into(), theme.warning())],
+        ));
+    } else {
+        lines.push(plain(theme, w, "Faces", text::thousands(scan.faces)));
+    }
+    let size: Vec<String> = (0..3)
+        .map(|i| text::mm(scan.bbox_max_mm[i] - scan.bbox_min_mm[i]))
+        .collect();
+    lines.push(plain(theme, w, "Size", format!("{} mm", size.join(" × "))));
+    if let Some(a) = scan.surface_area_mm2 {
+        lines.push(plain(
+            theme,
+            w,
+            "Surface",
+            format!("{} mm²", text::rounded(a)),
+        ));
+    }
+    match scan.volume_mm3 {
+        Some(v) if scan.watertight => {
+            lines.push(plain(
+                theme,
+                w,
+                "Volume",
+                format!("{} mm³", text::rounded(v)),
+            ));
+        }
+        _ => lines.push(field(
+            theme,
+            w,
+            "Volume",
+            vec![("open surface".into(), theme.warning())],
+        )),
+    }
+    lines.push(if scan.watertight {
+        field(theme, w, "Watertight", vec![("yes".into(), theme.good())])
+    } else {
+        field(theme, w, "Watertight", vec![("no".into(), theme.warning())])
+    });
+    let loops = if scan.boundary_loops == 1 {
+        "1 loop".to_string()
+    } else {
+        format!("{} loops", text::thousands(scan.boundary_loops))
+    };
+    lines.push(plain(theme, w, "Boundary", loops));
+    lines.push(plain(
+        theme,
+        w,
+        "Components",
+        text::thousands(scan.components),
+    ));
+    let imported: String = scan
+        .imported_at
+        .replacen('T', " ", 1)
+        .chars()
+        .take(16)
+        .collect();
+    lines.push(plain(theme, w, "Imported", format!("{imported} UTC")));
+    lines.push(plain(
+        theme,
+        w,
+        "sha256",
+        text::short_hash(&scan.sha256, 12).to_string(),
+    ));
+}
+
+/// The detail pane's lines for a find, `w` columns wide (the view shows a scrolled slice;
+/// `update` uses the count to clamp scrolling).
+pub fn detail_lines(d: &FindDetail, w: u16, theme: Theme) -> Vec<Line<'static>> {
+    let w = usize::from(w);
+    let mut lines = Vec::new();
+    let state = d.state.as_str();
+    let inv = truncate(&d.meta.inventory_no, w.saturating_sub(width(state) + 2));
+    lines.push(Line::from(vec![
+        Span::styled(inv, theme.strong()),
+        Span::raw("  "),
+        Span::styled(state, state_style(theme, d.state)),
+    ]));
+    let m = &d.meta;
+    for (label, value) in [
+        ("Site", &m.site),
+        ("Context", &m.context),
+        ("Period", &m.period),
+        ("Material", &m.material),
+        ("Object", &m.object_type),
+        ("Type", &d.type_name),
+    ] {
+        if let Some(v) = value.as_deref().filter(|v| !v.trim().is_empty()) {
+            lines.push(plain(theme, w, label, v));
+        }
+    }
+    for (k, v) in &m.attributes {
+        lines.push(plain(theme, w, k, v.clone()));
+    }
+    if let Some(desc) = m.description.as_deref().filter(|s| !s.trim().is_empty()) {
+        lines.extend(text::wrap(desc, w).into_iter().map(Line::from));
+    }
+
+    lines.push(Line::default());
+    match d.scans.first() {
+        Some(scan) => {
+            let title = if d.scans.len() > 1 {
+                format!("Scan (latest of {})", d.scans.len())
+            } else {
+                "Scan".to_string()
+            };
+            lines.push(heading(theme, w, &title));
+            scan_lines(theme, w, scan, &mut lines);
+            if !scan.warnings.is_empty() {
+                lines.push(Line::default());
+                lines.push(Line::styled(
+                    truncate(&format!("Warnings ({})", scan.warnings.len()), w),
+                    theme.warning(),
+                ));
+                for warning in &scan.warnings {
+                    for (i, part) in text::wrap(warning, w.saturating_sub(2)).iter().enumerate() {
+                        let mark = if i == 0 { "! " } else { "  " };
+                        lines.push(Line::from(vec![
+                            Span::styled(mark, theme.warning()),
+                            Span::raw(part.clone()),
+                        ]));
+                    }
+                }
+            }
+        }
+        None => {
+            lines.push(heading(theme, w, "Scan"));
+            lines.push(Line::styled("no scan recorded", theme.dim()));
+        }
+    }
+
+    lines.push(Line::default());
+    lines.push(heading(theme, w, "Measurements"));
+    if d.measurements.is_empty() {
+        lines.push(Line::styled("not measured yet", theme.dim()));
+    }
+    for m in &d.measurements {
+        let mut value = format!("{:.1} {}", m.value, m.unit);
+        if let Some(u) = m.uncertainty {
+            value.push_str(&format!(" ± {u:.1}"));
+        }
+        lines.push(field(
+            theme,
+            w,
+            &m.quantity,
+            vec![
+                (value, theme.normal()),
+                (format!("  {}", m.method), theme.dim()),
+            ],
+        ));
+    }
+    if !d.figures.is_empty() {
+        lines.push(Line::default());
+        lines.push(heading(theme, w, &format!("Figures ({})", d.figures.len())));
+        for f in &d.figures {
+            let what = match &f.style {
+                Some(s) => format!("{} {s}", f.kind),
+                None => f.kind.clone(),
+            };
+            lines.push(field(theme, w, &what, vec![(f.file.clone(), theme.dim())]));
+        }
+    }
+    lines
+}
+
+fn draw_detail(app: &App, frame: &mut Frame, rect: Rect) {
+    let theme = app.theme();
+    let focused = app.focus() == Focus::Detail && *app.mode() != Mode::Help;
+    let mut block = pane_block(theme, "Detail", focused);
+    let inner = layout::detail_inner(rect);
+    let Some(d) = app.detail() else {
+        frame.render_widget(block, rect);
+        let note = if app.count() > 0 {
+            "Could not load this find."
+        } else {
+            "Nothing selected."
+        };
+        frame.render_widget(Paragraph::new(Line::styled(note, theme.dim())), inner);
+        return;
+    };
+    let lines = detail_lines(d, inner.width, theme);
+    let h = usize::from(inner.height);
+    let scroll = app.detail_scroll().min(lines.len().saturating_sub(h));
+    if lines.len() > h {
+        block = block.title_bottom(
+            Line::from(format!(
+                " {}–{}/{} ",
+                scroll + 1,
+                (scroll + h).min(lines.len()),
+                lines.len()
+            ))
+            .right_aligned(),
+        );
+    }
+    let shown: Vec<Line> = lines.into_iter().skip(scroll).take(h).collect();
+    frame.render_widget(block, rect);
+    frame.render_widget(Paragraph::new(shown), inner);
+}
+
+fn hint_spans(theme: Theme, hints: &[(&'static str, &'static str)]) -> Vec<Span<'static>> {
+    let mut spans = Vec::new();
+    for (i, (k, what)) in hints.iter().enumerate() {
+        if i > 0 {
+            spans.push(Span::raw("  "));
+        }
+        spans.push(Span::styled(*k, theme.strong()));
+        spans.push(Span::raw(format!(" {what}")));
+    }
+    spans
+}
+
+fn draw_footer(app: &App, frame: &mut Frame, rect: Rect) {
+    let theme = app.theme();
+    if let Mode::Search { input } = app.mode() {
+        let hints = hint_spans(theme, &keys::hints(Context::Search));
+        let hints_w: usize = hints.iter().map(|s| s.width()).sum();
+        let room = usize::from(rect.width).saturating_sub(hints_w + 4);
+        let shown = text::truncate_start(input, room);
+        let mut spans = vec![
+            Span::styled("/", theme.strong()),
+            Span::styled(shown.clone(), theme.search()),
+        ];
+        let used = 1 + width(&shown);
+        let pad = usize::from(rect.width).saturating_sub(used + hints_w + 1);
+        spans.push(Span::raw(" ".repeat(pad)));
+        spans.extend(hints);
+        frame.render_widget(Paragraph::new(Line::from(spans)), rect);
+        let x = rect
+            .x
+            .saturating_add(used as u16)
+            .min(rect.right().saturating_sub(1));
+        frame.set_cursor_position((x, rect.y));
+        return;
+    }
+    let context = match app.mode() {
+        Mode::Help => Context::Help,
+        _ => app.context(),
+    };
+    let spans = if context == Context::Help {
+        vec![Span::styled("any key closes the help", theme.dim())]
+    } else {
+        let mut s = vec![Span::raw(" ")];
+        s.extend(hint_spans(theme, &keys::hints(context)));
+        s
+    };
+    frame.render_widget(Paragraph::new(Line::from(spans)), rect);
+}
+
+fn help_column(theme: Theme, w: usize, sections: &[&HelpSection]) -> Vec<Line<'static>> {
+    const KEYS: usize = 14;
+    let mut lines = Vec::new();
+    for (i, s) in sections.iter().enumerate() {
+        if i > 0 {
+            lines.push(Line::default());
+        }
+        let title = if s.active {
+            format!("{} ◂", s.scope.title())
+        } else {
+            s.scope.title().to_string()
+        };
+        let style = if s.active {
+            theme.header()
+        } else {
+            theme.strong()
+        };
+        lines.push(Line::styled(truncate(&title, w), style));
+        for (k, what) in &s.entries {
+            lines.push(Line::from(vec![
+                Span::styled(fit(k, KEYS.min(w)), theme.strong()),
+                Span::raw(truncate(what, w.saturating_sub(KEYS))),
+            ]));
+        }
+    }
+    lines
+}
+
+fn draw_help(app: &App, frame: &mut Frame, area: Rect) {
+    let theme = app.theme();
+    let from = match app.focus() {
+        Focus::List => Context::List,
+        Focus::Detail => Context::Detail,
+    };
+    let sections = keys::help_sections(from);
+    let (left, right): (Vec<&HelpSection>, Vec<&HelpSection>) = sections
+        .iter()
+        .partition(|s| s.scope == keys::Scope::Browse);
+    let w = area.width.min(78);
+    let two_columns = w >= 70;
+    let col_w = if two_columns {
+        usize::from((w - 4) / 2)
+    } else {
+        usize::from(w.saturating_sub(4))
+    };
+    let (a, b) = if two_columns {
+        (
+            help_column(theme, col_w, &left),
+            help_column(theme, col_w, &right),
+        )
+    } else {
+        let all: Vec<&HelpSection> = left.into_iter().chain(right).collect();
+        (help_column(theme, col_w, &all), Vec::new())
+    };
+    let body_h = a.len().max(b.len()) as u16;
+    let h = (body_h + 2).min(area.height);
+    let rect = Rect::new(
+        area.x + (area.width - w) / 2,
+        area.y + (area.height - h) / 2,
+        w,
+        h,
+    );
+    let block = Block::bordered()
+        .border_type(BorderType::Thick)
+        .border_style(theme.border_focused())
+        .title(Span::styled(" Keys ", theme.strong()))
+        .title_bottom(Line::from(" any key closes ").right_aligned());
+    let inner = block.inner(rect);
+    frame.render_widget(Clear, rect);
+    frame.render_widget(block, rect);
+    let left_rect = Rect::new(
+        inner.x + 1,
+        inner.y,
+        (col_w as u16).min(inner.width.saturating_sub(1)),
+        inner.height,
+    );
+    frame.render_widget(Paragraph::new(a), left_rect);
+    if two_columns {
+        let x = left_rect.right() + 2;
+        let right_rect = Rect::new(x, inner.y, inner.right().saturating_sub(x), inner.height);
+        frame.render_widget(Paragraph::new(b), right_rect);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn columns_fit_the_width() {
+        // Below the minimum (35 columns) the table squeezes the columns itself.
+        assert_eq!(
+            Columns::MARKER + Columns::GAPS + Columns::for_width(20).sum(),
+            35
+        );
+        for w in [35u16, 44, 60, 67, 100, 200] {
+            let c = Columns::for_width(w);
+            assert_eq!(Columns::MARKER + Columns::GAPS + c.sum(), w, "{w}: {c:?}");
+        }
+        let c = Columns::for_width(44);
+        assert_eq!(c.inventory, 14);
+        let wide = Columns::for_width(67);
+        assert_eq!(wide.state, 8);
+        assert!(wide.site >= 10);
+    }
+}

@@ -1,0 +1,384 @@
+//! The `sherd` binary end to end: init, import, list, show, inspect, errors, concurrency,
+//! and the shipped sample archive.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use glam::DVec3;
+use serde_json::Value;
+use sherd::mesh::Mesh;
+
+fn sherd() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_sherd"));
+    c.env_remove("SHERD_ARCHIVE");
+    c
+}
+
+fn run(args: &[&str], cwd: &Path) -> Output {
+    sherd().args(args).current_dir(cwd).output().unwrap()
+}
+
+fn ok_json(args: &[&str], cwd: &Path) -> Value {
+    let out = run(args, cwd);
+    assert!(
+        out.status.success(),
+        "sherd {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "sherd {args:?}: stdout is not one JSON document ({e}): {}",
+            String::from_utf8_lossy(&out.stdout)
+        )
+    })
+}
+
+/// A closed cylinder-like prism (n sides, radius r, height h) in the given unit scale.
+fn prism(n: u32, r: f64, h: f64) -> Mesh {
+    let mut positions = Vec::new();
+    for k in 0..n {
+        let a = std::f64::consts::TAU * k as f64 / n as f64;
+        positions.push(DVec3::new(r * a.cos(), r * a.sin(), 0.0));
+    }
+    for k in 0..n {
+        let a = std::f64::consts::TAU * k as f64 / n as f64;
+        positions.push(DVec3::new(r * a.cos(), r * a.sin(), h));
+    }
+    positions.push(DVec3::new(0.0, 0.0, 0.0));
+    positions.push(DVec3::new(0.0, 0.0, h));
+    let (cb, ct) = (2 * n, 2 * n + 1);
+    let mut triangles = Vec::new();
+    for k in 0..n {
+        let k1 = (k + 1) % n;
+        triangles.push([k, k1, n + k1]);
+        triangles.push([k, n + k1, n + k]);
+        triangles.push([cb, k1, k]);
+        triangles.push([ct, n + k, n + k1]);
+    }
+    Mesh {
+        positions,
+        triangles,
+        ..Mesh::default()
+    }
+}
+
+fn write_ply(path: &Path, mesh: &Mesh) {
+    let f = std::fs::File::create(path).unwrap();
+    sherd::mesh::io::ply::write_binary(std::io::BufWriter::new(f), mesh, &[], &[]).unwrap();
+}
+
+#[test]
+fn inspect_json_has_exactly_the_documented_keys_and_true_values() {
+    let t = tempfile::tempdir().unwrap();
+    let p = t.path().join("prism.ply");
+    // radius 0.05 m, height 0.1 m: guessed as metres
+    let mesh = prism(64, 0.05, 0.1);
+    write_ply(&p, &mesh);
+    let v = ok_json(&["inspect", p.to_str().unwrap(), "--json"], t.path());
+    let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    keys.sort_unstable();
+    let mut want = vec![
+        "file",
+        "format",
+        "sha256",
+        "vertices",
+        "faces",
+        "units",
+        "units_guessed",
+        "bbox_min_mm",
+        "bbox_max_mm",
+        "surface_area_mm2",
+        "volume_mm3",
+        "watertight",
+        "boundary_loops",
+        "components",
+        "non_manifold_edges",
+        "degenerate_faces",
+        "mean_edge_mm",
+    ];
+    want.sort_unstable();
+    assert_eq!(keys, want);
+    assert_eq!(v["format"], "ply_binary_le");
+    assert_eq!(v["vertices"], 130);
+    assert_eq!(v["faces"], 256);
+    assert_eq!(v["units"], "m");
+    assert_eq!(v["units_guessed"], true);
+    assert_eq!(v["watertight"], true);
+    assert_eq!(v["components"], 1);
+    assert_eq!(v["boundary_loops"], 0);
+    assert_eq!(v["non_manifold_edges"], 0);
+    assert_eq!(v["degenerate_faces"], 0);
+    assert_eq!(
+        v["sha256"].as_str().unwrap(),
+        sherd::import::file_sha256(&p).unwrap()
+    );
+    // volume of a regular 64-gon prism: n/2 r² sin(2π/n) h, in mm
+    let (r, h, n) = (50.0f64, 100.0f64, 64.0f64);
+    let vol = n / 2.0 * r * r * (std::f64::consts::TAU / n).sin() * h;
+    let got = v["volume_mm3"].as_f64().unwrap();
+    assert!((got - vol).abs() < 1e-6 * vol, "{got} vs {vol}");
+    let zmax = v["bbox_max_mm"][2].as_f64().unwrap();
+    assert!((zmax - 100.0).abs() < 1e-9);
+    // explicit units override the guess
+    let v = ok_json(
+        &["inspect", p.to_str().unwrap(), "--units", "cm", "--json"],
+        t.path(),
+    );
+    assert_eq!(v["units"], "cm");
+    assert_eq!(v["units_guessed"], false);
+    assert!((v["bbox_max_mm"][2].as_f64().unwrap() - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn errors_are_one_clear_message_and_a_nonzero_exit() {
+    let t = tempfile::tempdir().unwrap();
+    let bad = t.path().join("broken.ply");
+    std::fs::write(&bad, b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n").unwrap();
+    let out = run(&["inspect", bad.to_str().unwrap(), "--json"], t.path());
+    assert!(!out.status.success());
+    assert!(out.stdout.is_empty());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("broken.ply"), "{err}");
+    assert!(err.contains("out of range"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+
+    let out = run(&["list"], t.path());
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a sherd archive"));
+
+    let out = run(&["inspect", "nope.ply", "--units", "inch"], t.path());
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("inch"));
+
+    let out = run(&["inspect", "does-not-exist.ply"], t.path());
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("does-not-exist.ply"));
+}
+
+#[test]
+fn init_import_list_show_roundtrip_with_archive_flag_and_env() {
+    let t = tempfile::tempdir().unwrap();
+    let arch = t.path().join("arch");
+    let src = t.path().join("incoming");
+    std::fs::create_dir_all(&src).unwrap();
+    write_ply(&src.join("bowl.ply"), &prism(48, 60.0, 40.0));
+    write_ply(&src.join("cup.ply"), &prism(40, 35.0, 70.0));
+    std::fs::write(
+        src.join("finds.csv"),
+        "inventory_no,site,context,period,material,object_type,scan,units,description,excavator\n\
+         HB-1,Hallstatt Hill,Grave 3,Ha A1,ceramic,bowl,bowl.ply,mm,Shallow bowl,M. Weber\n\
+         HB-2,Hallstatt Hill,Grave 4,Ha B,ceramic,cup,cup.ply,mm,Cup with handle,M. Weber\n\
+         HB-3,River Ford,Pit 1,Ha B,bronze,pin,,,Pin without scan,\n",
+    )
+    .unwrap();
+    let v = ok_json(&["init", arch.to_str().unwrap(), "--json"], t.path());
+    assert_eq!(v["schema_version"], sherd::catalogue::schema_version());
+    let a = arch.to_str().unwrap();
+    let m = src.join("finds.csv");
+    let v = ok_json(
+        &["--archive", a, "import", "--manifest", m.to_str().unwrap(), "--json"],
+        t.path(),
+    );
+    assert_eq!(v["created"], 3);
+    assert_eq!(v["failed"], 0);
+    // again: unchanged
+    let v = ok_json(
+        &["--archive", a, "import", "--manifest", m.to_str().unwrap(), "--json"],
+        t.path(),
+    );
+    assert_eq!(v["unchanged"], 3);
+
+    let out = sherd()
+        .args(["list", "--json", "--period", "ha b"])
+        .env("SHERD_ARCHIVE", &arch)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["count"], 2);
+    let invs: Vec<&str> = v["finds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["inventory_no"].as_str().unwrap())
+        .collect();
+    assert_eq!(invs, ["HB-2", "HB-3"]);
+    assert_eq!(v["finds"][0]["triangles"], 160);
+    assert_eq!(v["finds"][0]["state"], "imported");
+    assert_eq!(v["finds"][1]["state"], "no_scan");
+
+    let v = ok_json(&["--archive", a, "list", "--json", "-q", "handle"], t.path());
+    assert_eq!(v["count"], 1);
+    let v = ok_json(&["--archive", a, "list", "--json", "--site", "ford"], t.path());
+    assert_eq!(v["finds"][0]["inventory_no"], "HB-3");
+    let v = ok_json(
+        &["--archive", a, "list", "--json", "--sort", "triangles", "--desc"],
+        t.path(),
+    );
+    assert_eq!(v["finds"][0]["inventory_no"], "HB-1");
+
+    // show by inventory number and by id
+    let v = ok_json(&["--archive", a, "show", "HB-1", "--json"], t.path());
+    assert_eq!(v["site"], "Hallstatt Hill");
+    assert_eq!(v["attributes"]["excavator"], "M. Weber");
+    let scan = &v["scans"][0];
+    assert_eq!(scan["units"], "mm");
+    assert_eq!(scan["faces"], 192);
+    assert_eq!(scan["watertight"], true);
+    let file = arch.join(scan["file"].as_str().unwrap());
+    assert_eq!(
+        std::fs::read(file).unwrap(),
+        std::fs::read(src.join("bowl.ply")).unwrap()
+    );
+    let id = v["id"].as_i64().unwrap().to_string();
+    let v2 = ok_json(&["--archive", a, "show", &id, "--json"], t.path());
+    assert_eq!(v2["inventory_no"], "HB-1");
+    let out = run(&["--archive", a, "show", "HB-99"], t.path());
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("HB-99"));
+
+    // the human forms work too
+    let out = run(&["--archive", a, "list"], t.path());
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("HB-2"));
+    let out = run(&["--archive", a, "show", "HB-2"], t.path());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("Cup with handle"));
+    let out = run(&["--archive", a, "verify"], t.path());
+    assert!(out.status.success());
+}
+
+#[test]
+fn import_with_a_bad_row_exits_nonzero_and_names_the_line() {
+    let t = tempfile::tempdir().unwrap();
+    let arch = t.path().join("arch");
+    write_ply(&t.path().join("a.ply"), &prism(16, 20.0, 30.0));
+    std::fs::write(
+        t.path().join("m.csv"),
+        "inventory_no,site,context,period,material,object_type,scan,units,description\n\
+         X-1,S,C,P,ceramic,bowl,a.ply,mm,ok\n\
+         X-2,S,C,P,ceramic,bowl,a.ply,furlong,bad unit\n",
+    )
+    .unwrap();
+    ok_json(&["init", arch.to_str().unwrap(), "--json"], t.path());
+    let out = run(
+        &[
+            "--archive",
+            arch.to_str().unwrap(),
+            "import",
+            "--manifest",
+            "m.csv",
+        ],
+        t.path(),
+    );
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("m.csv:3"), "{err}");
+    assert!(err.contains("furlong"), "{err}");
+    let v = ok_json(
+        &["--archive", arch.to_str().unwrap(), "list", "--json"],
+        t.path(),
+    );
+    assert_eq!(v["count"], 1);
+}
+
+#[test]
+fn two_processes_importing_into_one_archive_both_succeed() {
+    let t = tempfile::tempdir().unwrap();
+    let arch = t.path().join("arch");
+    ok_json(&["init", arch.to_str().unwrap(), "--json"], t.path());
+    let mut dirs = Vec::new();
+    for p in 0..2 {
+        let d = t.path().join(format!("batch{p}"));
+        std::fs::create_dir_all(&d).unwrap();
+        let mut csv = String::from("inventory_no,site,scan,units\n");
+        for i in 0..15 {
+            let name = format!("P{p}-{i:02}.ply");
+            write_ply(
+                &d.join(&name),
+                &prism(12 + i, 20.0 + i as f64 + p as f64 * 0.5, 30.0),
+            );
+            csv.push_str(&format!("P{p}-{i:02},Site {p},{name},mm\n"));
+        }
+        std::fs::write(d.join("m.csv"), csv).unwrap();
+        dirs.push(d);
+    }
+    let children: Vec<_> = dirs
+        .iter()
+        .map(|d| {
+            sherd()
+                .args([
+                    "--archive",
+                    arch.to_str().unwrap(),
+                    "import",
+                    "--manifest",
+                    d.join("m.csv").to_str().unwrap(),
+                    "--json",
+                ])
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for c in children {
+        let out = c.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["created"], 15);
+    }
+    let v = ok_json(
+        &["--archive", arch.to_str().unwrap(), "list", "--json"],
+        t.path(),
+    );
+    assert_eq!(v["count"], 30);
+    let out = run(&["--archive", arch.to_str().unwrap(), "verify"], t.path());
+    assert!(out.status.success());
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn the_sample_archive_builds_into_a_full_catalogue() {
+    let t = tempfile::tempdir().unwrap();
+    let sample = repo().join("sample-archive");
+    let manifest = sample.join("manifest.csv");
+    assert!(manifest.is_file(), "sample-archive/manifest.csv is missing");
+    let arch = t.path().join("arch");
+    ok_json(&["init", arch.to_str().unwrap(), "--json"], t.path());
+    let v = ok_json(
+        &[
+            "--archive",
+            arch.to_str().unwrap(),
+            "import",
+            "--manifest",
+            manifest.to_str().unwrap(),
+            "--json",
+        ],
+        t.path(),
+    );
+    assert_eq!(v["failed"], 0, "{v:#}");
+    let n = v["created"].as_u64().unwrap();
+    assert!((10..=16).contains(&n), "{n} finds");
+    let v = ok_json(
+        &["--archive", arch.to_str().unwrap(), "list", "--json"],
+        t.path(),
+    );
+    for f in v["finds"].as_array().unwrap() {
+        let tri = f["triangles"].as_u64().unwrap();
+        assert!((50_000..=300_000).contains(&tri), "{f}");
+        assert_eq!(f["state"], "imported");
+    }
+    let types: std::collections::BTreeSet<String> = v["finds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|f| f["object_type"].as_str().map(str::to_string))
+        .collect();
+    assert!(types.len() >= 6, "{types:?}");
+}

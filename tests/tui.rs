@@ -1,0 +1,575 @@
+//! The TUI's screens, rendered with ratatui's `TestBackend` from small archives built with the
+//! catalogue's public API, and the keypress cost on a 100k-find archive.
+
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use ratatui::Terminal;
+use ratatui::backend::TestBackend;
+use ratatui::buffer::Buffer;
+use ratatui::crossterm::event::{Event, KeyCode, KeyEvent, KeyModifiers};
+use ratatui::style::{Color, Modifier};
+use sherd::catalogue::{
+    Archive, CatalogueError, FindMeta, NewScan, SortKey, insert_scan, upsert_find,
+};
+use sherd::tui::{self, App, Focus, TuiOptions, update, view};
+
+fn new_scan(seed: u64, faces: u64, units_guessed: bool, watertight: bool) -> NewScan {
+    let mut warnings = Vec::new();
+    if units_guessed {
+        warnings.push("units guessed as cm from the size; give --units to be sure".to_string());
+    }
+    if !watertight {
+        warnings.push("open surface: 1 boundary loop(s); volume not defined".to_string());
+    }
+    NewScan {
+        file: format!("scans/{seed:064x}/scan-{seed}.ply"),
+        original_name: format!("scan-{seed}.ply"),
+        original_path: Some(format!("/mnt/scans/scan-{seed}.ply")),
+        format: "ply".into(),
+        sha256: format!("{:064x}", seed * 7919 + 0xabc),
+        bytes: 4096,
+        units: if units_guessed { "cm" } else { "mm" }.into(),
+        units_guessed,
+        vertices: faces / 2 + 2,
+        faces,
+        point_cloud: false,
+        bbox_min_mm: [-60.25, -49.0, 0.0],
+        bbox_max_mm: [60.25, 49.25, 75.0],
+        surface_area_mm2: Some(48_213.7),
+        volume_mm3: watertight.then_some(301_455.2),
+        watertight,
+        boundary_loops: u64::from(!watertight),
+        components: 1,
+        non_manifold_edges: 0,
+        degenerate_faces: 0,
+        mean_edge_mm: Some(0.4),
+        warnings,
+    }
+}
+
+/// Three finds: a bowl with guessed units and an open surface, a closed jar, and a find
+/// without a scan whose site name is far too long for any column.
+fn small_archive() -> (tempfile::TempDir, Archive) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut a = Archive::init(dir.path()).expect("init");
+    a.transaction(|tx| {
+        let bowl = FindMeta {
+            inventory_no: "TR-2023-0001".into(),
+            site: Some("Troy".into()),
+            context: Some("Trench 4, layer 3".into()),
+            period: Some("Late Bronze Age".into()),
+            material: Some("ceramic".into()),
+            object_type: Some("bowl".into()),
+            description: Some("Rim sherd with incised zigzag band below the rim.".into()),
+            attributes: vec![("Munsell".into(), "10YR 6/3".into())],
+        };
+        let (id, _) = upsert_find(tx, &bowl, "test")?;
+        insert_scan(tx, id, &new_scan(1, 152_340, true, false))?;
+        let jar = FindMeta {
+            inventory_no: "TR-2023-0002".into(),
+            site: Some("Troy".into()),
+            period: Some("Iron Age".into()),
+            object_type: Some("jar".into()),
+            ..FindMeta::default()
+        };
+        let (id, _) = upsert_find(tx, &jar, "test")?;
+        insert_scan(tx, id, &new_scan(2, 1_520_000, false, true))?;
+        let lamp = FindMeta {
+            inventory_no: "UR-1931-0417".into(),
+            site: Some("Ur, Royal Cemetery, grave PG 789 (Woolley excavation)".into()),
+            period: Some("Early Dynastic III".into()),
+            object_type: Some("lamp".into()),
+            ..FindMeta::default()
+        };
+        upsert_find(tx, &lamp, "test")?;
+        Ok::<_, CatalogueError>(())
+    })
+    .expect("insert");
+    (dir, a)
+}
+
+fn app_with(archive: Archive, w: u16, h: u16, no_color: bool) -> App {
+    let (tx, _rx) = mpsc::channel();
+    App::new(archive, &TuiOptions { no_color }, (w, h), tx)
+}
+
+/// Draw the app on a `TestBackend` of its own size and return the buffer.
+fn draw(app: &App) -> Buffer {
+    let size = app.size();
+    let mut terminal = Terminal::new(TestBackend::new(size.width, size.height)).expect("term");
+    terminal.draw(|f| view(app, f)).expect("draw");
+    terminal.backend().buffer().clone()
+}
+
+fn lines(buf: &Buffer) -> Vec<String> {
+    (0..buf.area.height)
+        .map(|y| {
+            (0..buf.area.width)
+                .map(|x| buf[(x, y)].symbol())
+                .collect::<String>()
+        })
+        .collect()
+}
+
+fn screen(buf: &Buffer) -> String {
+    lines(buf).join("\n")
+}
+
+/// The (x, y) where `needle` starts on screen.
+fn find(buf: &Buffer, needle: &str) -> Option<(u16, u16)> {
+    lines(buf).iter().enumerate().find_map(|(y, line)| {
+        line.find(needle).map(|byte| {
+            let x = line[..byte].chars().count();
+            (x as u16, y as u16)
+        })
+    })
+}
+
+fn at(buf: &Buffer, needle: &str) -> (u16, u16) {
+    find(buf, needle).unwrap_or_else(|| panic!("`{needle}` not on screen:\n{}", screen(buf)))
+}
+
+fn key(code: KeyCode) -> Event {
+    Event::Key(KeyEvent::new(code, KeyModifiers::NONE))
+}
+
+/// Feed a terminal event through the real key table.
+fn press(app: &mut App, ev: Event) {
+    if let Some(action) = tui::action_for_event(app, &ev) {
+        update(app, action);
+    }
+}
+
+fn type_text(app: &mut App, s: &str) {
+    for c in s.chars() {
+        press(app, key(KeyCode::Char(c)));
+    }
+}
+
+#[test]
+fn list_and_detail_at_80x24() {
+    let (_d, a) = small_archive();
+    let app = app_with(a, 80, 24, false);
+    let buf = draw(&app);
+    let text = screen(&buf);
+    println!("{text}");
+
+    // Status bar, list, footer.
+    let status = &lines(&buf)[0];
+    assert!(status.contains("sherd"), "{status}");
+    assert!(status.contains("3 finds"), "{status}");
+    assert!(status.contains("sort inventory no. ▲"), "{status}");
+    for inv in ["TR-2023-0001", "TR-2023-0002", "UR-1931-0417"] {
+        let (x, _) = at(&buf, inv);
+        assert!(x < 46, "{inv} is not in the list pane");
+    }
+    assert!(text.contains("152k"));
+    assert!(text.contains("1.5M"));
+    assert!(lines(&buf)[23].contains("? help"));
+    assert!(lines(&buf)[23].contains("/ search"));
+
+    // The selected row is highlighted over the list's width, the others are not.
+    let (x, y) = at(&buf, "TR-2023-0001");
+    assert!(buf[(x, y)].modifier.contains(Modifier::REVERSED));
+    assert!(buf[(44, y)].modifier.contains(Modifier::REVERSED));
+    let (x2, y2) = at(&buf, "TR-2023-0002");
+    assert!(!buf[(x2, y2)].modifier.contains(Modifier::REVERSED));
+
+    // The detail pane (right of the list) shows the selected find.
+    let (dx, _) = at(&buf, "Detail");
+    assert!(dx > 46);
+    for s in [
+        "TR-2023-0001  imported",
+        "Site       Troy",
+        "Context    Trench 4, la…",
+        "Munsell    10YR 6/3",
+        "File       scan-1.ply",
+        "Units      cm (guessed)",
+        "Vertices   76,172",
+        "Faces      152,340",
+        "Volume     open surface",
+    ] {
+        let (x, _) = at(&buf, s);
+        assert!(x > 46, "`{s}` is not in the detail pane");
+    }
+    // "(guessed)" stands out as a warning.
+    let (gx, gy) = at(&buf, "(guessed)");
+    assert_eq!(buf[(gx, gy)].fg, Color::Magenta);
+    assert!(buf[(gx, gy)].modifier.contains(Modifier::BOLD));
+    // The long site is cut with an ellipsis in the list.
+    assert!(text.contains("Ur, …") || text.contains("Ur,…"), "{text}");
+    // The detail is longer than the pane: a position indicator shows it scrolls.
+    assert!(text.contains("1–20/"), "{text}");
+}
+
+#[test]
+fn wide_terminal_shows_everything() {
+    let (_d, a) = small_archive();
+    let app = app_with(a, 120, 40, false);
+    let buf = draw(&app);
+    let text = screen(&buf);
+    println!("{text}");
+    for s in [
+        "Inventory▲",
+        "Late Bronze Age",
+        "imported",
+        "no scan",
+        "Size       120.5 × 98.2 × 75.0 mm",
+        "Surface    48,214 mm²",
+        "Watertight no",
+        "Boundary   1 loop",
+        "Components 1",
+        "sha256     00000000000",
+        "Warnings (2)",
+        "! units guessed as cm",
+        "Measurements",
+        "not measured yet",
+        "Rim sherd with incised zigzag",
+    ] {
+        assert!(text.contains(s), "`{s}` missing:\n{text}");
+    }
+    // No scroll indicator: the whole detail fits.
+    assert!(!text.contains("1–"), "{text}");
+}
+
+#[test]
+fn moving_selects_and_shows_the_next_find() {
+    let (_d, a) = small_archive();
+    let mut app = app_with(a, 80, 24, false);
+    press(&mut app, key(KeyCode::Char('j')));
+    let buf = draw(&app);
+    let (x, y) = at(&buf, "TR-2023-0002");
+    assert!(buf[(x, y)].modifier.contains(Modifier::REVERSED));
+    let (x1, y1) = at(&buf, "TR-2023-0001");
+    assert!(!buf[(x1, y1)].modifier.contains(Modifier::REVERSED));
+    let text = screen(&buf);
+    assert!(text.contains("TR-2023-0002  imported"));
+    assert!(text.contains("Volume     301,455 mm³"), "{text}");
+    assert!(text.contains("Watertight yes"));
+    assert!(text.contains(" 2/3 "));
+
+    press(&mut app, key(KeyCode::End));
+    let text = screen(&draw(&app));
+    assert!(text.contains("UR-1931-0417  no scan"), "{text}");
+    assert!(text.contains("no scan recorded"));
+    assert!(text.contains("not measured yet"));
+
+    // Tab moves the focus: the detail's border turns thick and j scrolls it, not the list.
+    press(&mut app, key(KeyCode::Home));
+    press(&mut app, key(KeyCode::Tab));
+    assert_eq!(app.focus(), Focus::Detail);
+    let buf = draw(&app);
+    assert_eq!(buf[(46, 1)].symbol(), "┏");
+    assert_eq!(buf[(0, 1)].symbol(), "┌");
+    press(&mut app, key(KeyCode::Char('j')));
+    assert_eq!(app.cursor(), 0);
+    let text = screen(&draw(&app));
+    assert!(text.contains("2–21/"), "{text}");
+    assert!(!text.contains("TR-2023-0001  imported"), "{text}");
+}
+
+#[test]
+fn search_line_filters_on_enter() {
+    let (_d, a) = small_archive();
+    let mut app = app_with(a, 80, 24, false);
+    press(&mut app, key(KeyCode::Char('/')));
+    type_text(&mut app, "zigzag");
+    let mut terminal = Terminal::new(TestBackend::new(80, 24)).expect("term");
+    terminal.draw(|f| view(&app, f)).expect("draw");
+    let buf = terminal.backend().buffer().clone();
+    let bottom = &lines(&buf)[23];
+    assert!(bottom.starts_with("/zigzag"), "{bottom}");
+    assert!(bottom.contains("Enter apply"), "{bottom}");
+    assert!(bottom.contains("Esc cancel"), "{bottom}");
+    terminal.backend_mut().assert_cursor_position((7, 23));
+    // Nothing is filtered while typing.
+    assert!(lines(&buf)[0].contains("3 finds"));
+
+    press(&mut app, key(KeyCode::Enter));
+    let buf = draw(&app);
+    let text = screen(&buf);
+    assert!(
+        lines(&buf)[0].contains("1 of 3 finds"),
+        "{}",
+        lines(&buf)[0]
+    );
+    assert!(lines(&buf)[0].contains("search “zigzag”"));
+    assert!(text.contains("TR-2023-0001"));
+    assert!(!text.contains("TR-2023-0002"));
+    assert!(lines(&buf)[23].contains("? help"));
+
+    // Esc on the search line keeps the filter; Esc in the list clears it.
+    press(&mut app, key(KeyCode::Char('/')));
+    type_text(&mut app, "xyz");
+    press(&mut app, key(KeyCode::Esc));
+    assert!(screen(&draw(&app)).contains("1 of 3 finds"));
+    press(&mut app, key(KeyCode::Esc));
+    let text = screen(&draw(&app));
+    assert!(text.contains("3 finds") && !text.contains("of 3"), "{text}");
+    assert!(text.contains("TR-2023-0002"));
+}
+
+#[test]
+fn no_match_and_empty_archive_are_explained() {
+    let (_d, a) = small_archive();
+    let mut app = app_with(a, 80, 24, false);
+    press(&mut app, key(KeyCode::Char('/')));
+    type_text(&mut app, "amphora");
+    press(&mut app, key(KeyCode::Enter));
+    let text = screen(&draw(&app));
+    assert!(text.contains("No find matches “amphora”."), "{text}");
+    assert!(text.contains("Esc clears the search"));
+    assert!(text.contains("0 of 3 finds"));
+    assert!(text.contains("Nothing selected."));
+
+    let dir = tempfile::tempdir().expect("tempdir");
+    let empty = Archive::init(dir.path()).expect("init");
+    let app = app_with(empty, 80, 24, false);
+    let text = screen(&draw(&app));
+    assert!(text.contains("This archive has no finds yet."), "{text}");
+    assert!(text.contains("sherd import"));
+    assert!(text.contains("0 finds"));
+}
+
+#[test]
+fn help_overlay_lists_the_real_keys() {
+    let (_d, a) = small_archive();
+    let mut app = app_with(a, 80, 24, false);
+    press(&mut app, key(KeyCode::Char('?')));
+    let buf = draw(&app);
+    let text = screen(&buf);
+    println!("{text}");
+    assert!(text.contains(" Keys "));
+    // Every binding of the table that applies outside the help itself is listed.
+    for b in tui::keys::BINDINGS
+        .iter()
+        .filter(|b| b.scope != tui::keys::Scope::Help)
+    {
+        assert!(text.contains(b.help), "`{}` missing:\n{text}", b.help);
+    }
+    for k in [
+        "↑ k",
+        "PgUp Ctrl-u",
+        "Home g",
+        "End G",
+        "Ctrl-c",
+        "Enter",
+        "Backspace",
+    ] {
+        assert!(text.contains(k), "`{k}` missing:\n{text}");
+    }
+    // Opened from the list: its sections are marked, the detail's is not.
+    assert!(text.contains("Finds list ◂"));
+    assert!(!text.contains("Detail pane ◂"));
+    // Any key closes it (and does nothing else).
+    press(&mut app, key(KeyCode::Char('j')));
+    assert_eq!(app.cursor(), 0);
+    assert!(!screen(&draw(&app)).contains(" Keys "));
+}
+
+#[test]
+fn sort_is_shown_in_header_and_status() {
+    let (_d, a) = small_archive();
+    let mut app = app_with(a, 120, 40, false);
+    press(&mut app, key(KeyCode::Char('s')));
+    assert_eq!(app.sort().key, SortKey::Site);
+    press(
+        &mut app,
+        Event::Key(KeyEvent::new(KeyCode::Char('S'), KeyModifiers::SHIFT)),
+    );
+    let buf = draw(&app);
+    let text = screen(&buf);
+    assert!(lines(&buf)[0].contains("sort site ▼"), "{}", lines(&buf)[0]);
+    assert!(text.contains("Site▼"), "{text}");
+    // Descending by site: Ur… before Troy.
+    let (_, ur) = at(&buf, "UR-1931-0417");
+    let (_, tr) = at(&buf, "TR-2023-0002");
+    assert!(ur < tr);
+}
+
+#[test]
+fn no_color_draws_without_colours() {
+    let (_d, a) = small_archive();
+    let app = app_with(a, 80, 24, true);
+    let buf = draw(&app);
+    for cell in buf.content() {
+        assert_eq!(cell.fg, Color::Reset, "{cell:?}");
+        assert_eq!(cell.bg, Color::Reset, "{cell:?}");
+    }
+    // The warning still stands out.
+    let (gx, gy) = at(&buf, "(guessed)");
+    assert!(buf[(gx, gy)].modifier.contains(Modifier::BOLD));
+}
+
+#[test]
+fn narrow_terminal_stacks_list_over_detail() {
+    let (_d, a) = small_archive();
+    let app = app_with(a, 60, 30, false);
+    let buf = draw(&app);
+    let (_, list_y) = at(&buf, "TR-2023-0002");
+    let (dx, dy) = at(&buf, "Detail");
+    assert!(dy > list_y, "{}", screen(&buf));
+    assert!(dx < 10);
+    assert!(screen(&buf).contains("Units      cm (guessed)"));
+}
+
+#[test]
+fn measurements_are_listed() {
+    let (_d, a) = small_archive();
+    a.connection()
+        .execute(
+            "INSERT INTO measurements (find_id, quantity, value, unit, uncertainty, method,
+                                       software_version, input_sha256)
+             SELECT id, 'rim_diameter', 182.44, 'mm', 0.3, 'circle fit', 'test', 'x'
+               FROM finds WHERE inventory_no = 'TR-2023-0001'",
+            [],
+        )
+        .expect("measurement");
+    let app = app_with(a, 120, 40, false);
+    let text = screen(&draw(&app));
+    assert!(text.contains("TR-2023-0001  measured"), "{text}");
+    assert!(
+        text.contains("rim_diamet… 182.4 mm ± 0.3  circle fit"),
+        "{text}"
+    );
+    assert!(!text.contains("not measured yet"));
+}
+
+#[test]
+fn query_errors_go_to_the_message_line() {
+    let (_d, a) = small_archive();
+    let mut app = app_with(a, 80, 24, false);
+    app.archive()
+        .connection()
+        .execute_batch("DROP TABLE type_assignments")
+        .expect("drop");
+    press(&mut app, key(KeyCode::Char('r')));
+    let buf = draw(&app);
+    let line = &lines(&buf)[1];
+    assert!(
+        line.contains("✗") && line.contains("failed"),
+        "{}",
+        screen(&buf)
+    );
+    assert_eq!(buf[(1, 1)].bg, Color::Red);
+    // The rest of the screen is still there.
+    assert!(lines(&buf)[0].contains("3 finds"));
+}
+
+#[test]
+fn resize_relayouts() {
+    let (_d, a) = small_archive();
+    let mut app = app_with(a, 80, 24, false);
+    press(&mut app, Event::Resize(120, 40));
+    assert_eq!(app.size().width, 120);
+    let text = screen(&draw(&app));
+    assert!(text.contains("not measured yet"), "{text}");
+}
+
+/// 100k finds: moving, paging and jumping must stay well under a frame (16 ms) for
+/// update + draw. Slow to set up (the inserts), hence ignored by default:
+/// `cargo test --release --test tui -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn keypress_is_fast_with_100k_finds() {
+    const N: u64 = 100_000;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut a = Archive::init(dir.path()).expect("init");
+    let t = Instant::now();
+    a.transaction(|tx| {
+        for i in 0..N {
+            let meta = FindMeta {
+                inventory_no: format!("K-{:06}", (i * 7_919) % N),
+                site: Some(format!("Site {}", i % 37)),
+                period: Some(format!("Phase {}", i % 11)),
+                object_type: Some(["bowl", "jar", "cup", "lamp"][(i % 4) as usize].into()),
+                ..FindMeta::default()
+            };
+            let (id, _) = upsert_find(tx, &meta, "bench")?;
+            insert_scan(tx, id, &new_scan(i, 10_000 + i, i % 9 == 0, i % 2 == 0))?;
+        }
+        Ok::<_, CatalogueError>(())
+    })
+    .expect("insert");
+    println!("inserted {N} finds in {:.1?}", t.elapsed());
+
+    let t = Instant::now();
+    let mut app = app_with(a, 80, 24, false);
+    println!("open: {:.1?}", t.elapsed());
+    let mut terminal = Terminal::new(TestBackend::new(80, 24)).expect("term");
+    let mut step = |app: &mut App, ev: Option<Event>| -> Duration {
+        let t = Instant::now();
+        if let Some(ev) = ev {
+            press(app, ev);
+        }
+        terminal.draw(|f| view(app, f)).expect("draw");
+        t.elapsed()
+    };
+    let report = |name: &str, times: &mut Vec<Duration>| {
+        times.sort();
+        let median = times[times.len() / 2];
+        let max = times[times.len() - 1];
+        println!(
+            "{name:<28} median {median:>9.2?}  max {max:>9.2?}  ({} keys)",
+            times.len()
+        );
+        (median, max)
+    };
+    let k = |c: KeyCode| Some(key(c));
+
+    let mut down: Vec<Duration> = (0..500)
+        .map(|_| step(&mut app, k(KeyCode::Char('j'))))
+        .collect();
+    let (down_median, down_max) = report("j (down)", &mut down);
+    let mut pages: Vec<Duration> = (0..200)
+        .map(|_| step(&mut app, k(KeyCode::PageDown)))
+        .collect();
+    let (page_median, _) = report("PgDn", &mut pages);
+    let mut jumps: Vec<Duration> = (0..20)
+        .flat_map(|_| {
+            [
+                step(&mut app, k(KeyCode::End)),
+                step(&mut app, k(KeyCode::Home)),
+            ]
+        })
+        .collect();
+    let (jump_median, _) = report("End / Home", &mut jumps);
+    assert_eq!(app.cursor(), 0);
+    press(&mut app, key(KeyCode::End));
+    assert_eq!(app.cursor(), N - 1);
+    assert_eq!(
+        app.selected().map(|r| r.inventory_no.as_str()),
+        Some("K-099999")
+    );
+    let mut ups: Vec<Duration> = (0..300)
+        .map(|_| step(&mut app, k(KeyCode::Char('k'))))
+        .collect();
+    report("k (up) at the end", &mut ups);
+    for _ in 1..SortKey::ALL.len() {
+        let t = step(&mut app, k(KeyCode::Char('s')));
+        println!("sort by {:<20} {t:>9.2?}", app.sort().key.label());
+        let mut pages: Vec<Duration> = (0..10)
+            .map(|_| step(&mut app, k(KeyCode::PageDown)))
+            .collect();
+        report("  then PgDn", &mut pages);
+        println!("  then End {:>9.2?}", step(&mut app, k(KeyCode::End)));
+    }
+    press(&mut app, key(KeyCode::Char('s')));
+    assert_eq!(app.sort().key, SortKey::InventoryNo);
+    press(&mut app, key(KeyCode::Char('/')));
+    type_text(&mut app, "site 3");
+    let t = step(&mut app, k(KeyCode::Enter));
+    println!("search “site 3” ({} hits): {t:.2?}", app.count());
+    let mut pages: Vec<Duration> = (0..20)
+        .map(|_| step(&mut app, k(KeyCode::PageDown)))
+        .collect();
+    report("  then PgDn", &mut pages);
+    println!("  then End {:>9.2?}", step(&mut app, k(KeyCode::End)));
+    let _ = step(&mut app, None);
+
+    assert!(down_median < Duration::from_millis(16), "{down_median:?}");
+    assert!(down_max < Duration::from_millis(100), "{down_max:?}");
+    assert!(page_median < Duration::from_millis(16), "{page_median:?}");
+    assert!(jump_median < Duration::from_millis(50), "{jump_median:?}");
+}
