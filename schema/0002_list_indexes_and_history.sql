@@ -1,9 +1,11 @@
 -- sherd catalogue, schema version 2: indexes for the sorted and filtered finds list, and a
 -- history of metadata edits (old and new values), so an edit can be undone and audited.
 
-CREATE INDEX finds_site ON finds(site COLLATE NOCASE);
-CREATE INDEX finds_period ON finds(period COLLATE NOCASE);
-CREATE INDEX finds_object_type ON finds(object_type COLLATE NOCASE);
+-- the list sorts by a column with ties broken by inventory number
+CREATE INDEX finds_site ON finds(site COLLATE NOCASE, inventory_no);
+CREATE INDEX finds_period ON finds(period COLLATE NOCASE, inventory_no);
+CREATE INDEX finds_object_type ON finds(object_type COLLATE NOCASE, inventory_no);
+CREATE INDEX jobs_find ON jobs(find_id, id);
 
 CREATE TABLE find_history (
     id         INTEGER PRIMARY KEY,

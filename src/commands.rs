@@ -531,13 +531,33 @@ fn open(dir: &Path) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Build a catalogue from a manifest in a temporary file, then move it into place, so an
-/// interrupted first build leaves no half-built catalogue behind.
+/// Build a folder's first catalogue from its manifest, with progress on stderr.
 fn build_from_manifest(dir: &Path, manifest: &Path) -> Result<()> {
-    let (requests, row_errors) = import::read_manifest(manifest)?;
-    let mut archive = Archive::init(dir)?;
-    let report = run_import(&mut archive, &requests, false);
-    for e in &row_errors {
+    let tty = std::io::stderr().is_terminal();
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    let report = import::build_from_manifest(dir, manifest, |p| {
+        if tty {
+            let b = bar.get_or_insert_with(|| {
+                let b = indicatif::ProgressBar::new(p.total as u64);
+                b.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "building the catalogue [{bar:30}] {pos}/{len} finds, ETA {eta} {msg}",
+                    )
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                    .progress_chars("=> "),
+                );
+                b
+            });
+            b.set_position(p.done as u64);
+            b.set_message(p.item.inventory_no.clone());
+        } else {
+            eprintln!("[{}/{}] {}", p.done, p.total, p.item.inventory_no);
+        }
+    })?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    for e in &report.row_errors {
         eprintln!("{}:{}: {}", manifest.display(), e.line, e.reason);
     }
     for item in &report.items {
@@ -548,7 +568,7 @@ fn build_from_manifest(dir: &Path, manifest: &Path) -> Result<()> {
     eprintln!(
         "catalogue built: {} finds imported, {} failed",
         report.created() + report.updated() + report.unchanged(),
-        report.failed() + row_errors.len()
+        report.failed()
     );
     Ok(())
 }

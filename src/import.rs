@@ -646,3 +646,63 @@ pub fn verify_originals(archive: &Archive) -> Result<Vec<String>, ImportError> {
     }
     Ok(problems)
 }
+
+/// Name of the folder a first-use catalogue is built in before it is moved into place.
+const BUILD_DIR: &str = ".sherd-building";
+
+/// Build the catalogue of a folder that has none yet from a manifest (the first `sherd open`
+/// of `sample-archive/`). The archive is built in a hidden folder inside `dir` and moved into
+/// place only when complete: scans first, the catalogue last, so an interrupted build leaves no
+/// catalogue behind (only copies of originals, which the next build reuses).
+pub fn build_from_manifest(
+    dir: &Path,
+    manifest: &Path,
+    progress: impl FnMut(Progress<'_>),
+) -> Result<ImportReport, ImportError> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| ImportError::Io { path, source }
+    };
+    if dir.join(catalogue::CATALOGUE_FILE).exists() {
+        return Err(CatalogueError::AlreadyAnArchive {
+            path: dir.to_path_buf(),
+        }
+        .into());
+    }
+    let (requests, row_errors) = read_manifest(manifest)?;
+    let build = dir.join(BUILD_DIR);
+    if build.exists() {
+        fs::remove_dir_all(&build).map_err(io(&build))?;
+    }
+    let mut report = {
+        let mut archive = Archive::init(&build)?;
+        import(&mut archive, &requests, progress)
+    };
+    report.row_errors = row_errors;
+    let from_scans = build.join(SCANS_DIR);
+    let to_scans = dir.join(SCANS_DIR);
+    fs::create_dir_all(&to_scans).map_err(io(&to_scans))?;
+    fs::create_dir_all(dir.join(catalogue::FIGURES_DIR)).map_err(io(dir))?;
+    for entry in fs::read_dir(&from_scans).map_err(io(&from_scans))? {
+        let entry = entry.map_err(io(&from_scans))?;
+        let target = to_scans.join(entry.file_name());
+        if target.exists() {
+            // same sha256, same content: keep the one in place
+            continue;
+        }
+        fs::rename(entry.path(), &target).map_err(io(&target))?;
+    }
+    for leftover in ["-wal", "-shm"] {
+        let p = build.join(format!("{}{leftover}", catalogue::CATALOGUE_FILE));
+        if p.exists() {
+            return Err(ImportError::Io {
+                path: p,
+                source: std::io::Error::other("the catalogue was not closed cleanly"),
+            });
+        }
+    }
+    let db = dir.join(catalogue::CATALOGUE_FILE);
+    fs::rename(build.join(catalogue::CATALOGUE_FILE), &db).map_err(io(&db))?;
+    let _ = fs::remove_dir_all(&build);
+    Ok(report)
+}

@@ -57,7 +57,7 @@ fn small_archive() -> (tempfile::TempDir, Archive) {
         let bowl = FindMeta {
             inventory_no: "TR-2023-0001".into(),
             site: Some("Troy".into()),
-            context: Some("Trench 4, layer 3".into()),
+            context: Some("Trench 4, layer 3, pit fill 17".into()),
             period: Some("Late Bronze Age".into()),
             material: Some("ceramic".into()),
             object_type: Some("bowl".into()),
@@ -130,6 +130,24 @@ fn at(buf: &Buffer, needle: &str) -> (u16, u16) {
     find(buf, needle).unwrap_or_else(|| panic!("`{needle}` not on screen:\n{}", screen(buf)))
 }
 
+/// Where `needle` starts inside the columns `x0..x1`.
+fn at_in(buf: &Buffer, needle: &str, x0: u16, x1: u16) -> (u16, u16) {
+    (0..buf.area.height)
+        .find_map(|y| {
+            let part: String = (x0..x1.min(buf.area.width))
+                .map(|x| buf[(x, y)].symbol())
+                .collect();
+            part.find(needle)
+                .map(|b| (x0 + part[..b].chars().count() as u16, y))
+        })
+        .unwrap_or_else(|| panic!("`{needle}` not in columns {x0}..{x1}:\n{}", screen(buf)))
+}
+
+/// Where `needle` is in the list pane at 80 columns.
+fn in_list(buf: &Buffer, needle: &str) -> (u16, u16) {
+    at_in(buf, needle, 0, 46)
+}
+
 fn key(code: KeyCode) -> Event {
     Event::Key(KeyEvent::new(code, KeyModifiers::NONE))
 }
@@ -161,8 +179,7 @@ fn list_and_detail_at_80x24() {
     assert!(status.contains("3 finds"), "{status}");
     assert!(status.contains("sort inventory no. ▲"), "{status}");
     for inv in ["TR-2023-0001", "TR-2023-0002", "UR-1931-0417"] {
-        let (x, _) = at(&buf, inv);
-        assert!(x < 46, "{inv} is not in the list pane");
+        in_list(&buf, inv);
     }
     assert!(text.contains("152k"));
     assert!(text.contains("1.5M"));
@@ -170,10 +187,12 @@ fn list_and_detail_at_80x24() {
     assert!(lines(&buf)[23].contains("/ search"));
 
     // The selected row is highlighted over the list's width, the others are not.
-    let (x, y) = at(&buf, "TR-2023-0001");
+    let (x, y) = in_list(&buf, "TR-2023-0001");
     assert!(buf[(x, y)].modifier.contains(Modifier::REVERSED));
+    assert!(buf[(1, y)].modifier.contains(Modifier::REVERSED));
     assert!(buf[(44, y)].modifier.contains(Modifier::REVERSED));
-    let (x2, y2) = at(&buf, "TR-2023-0002");
+    assert!(!buf[(45, y)].modifier.contains(Modifier::REVERSED));
+    let (x2, y2) = in_list(&buf, "TR-2023-0002");
     assert!(!buf[(x2, y2)].modifier.contains(Modifier::REVERSED));
 
     // The detail pane (right of the list) shows the selected find.
@@ -182,7 +201,8 @@ fn list_and_detail_at_80x24() {
     for s in [
         "TR-2023-0001  imported",
         "Site       Troy",
-        "Context    Trench 4, la…",
+        "Context    Trench 4, layer 3, p…",
+        "Size       120.5×98.2×75.0 mm",
         "Munsell    10YR 6/3",
         "File       scan-1.ply",
         "Units      cm (guessed)",
@@ -198,7 +218,10 @@ fn list_and_detail_at_80x24() {
     assert_eq!(buf[(gx, gy)].fg, Color::Magenta);
     assert!(buf[(gx, gy)].modifier.contains(Modifier::BOLD));
     // The long site is cut with an ellipsis in the list.
-    assert!(text.contains("Ur, …") || text.contains("Ur,…"), "{text}");
+    assert!(
+        text.contains("UR-1931-0417 lamp   Ur, R… Earl…    — —"),
+        "{text}"
+    );
     // The detail is longer than the pane: a position indicator shows it scrolls.
     assert!(text.contains("1–20/"), "{text}");
 }
@@ -239,9 +262,9 @@ fn moving_selects_and_shows_the_next_find() {
     let mut app = app_with(a, 80, 24, false);
     press(&mut app, key(KeyCode::Char('j')));
     let buf = draw(&app);
-    let (x, y) = at(&buf, "TR-2023-0002");
+    let (x, y) = in_list(&buf, "TR-2023-0002");
     assert!(buf[(x, y)].modifier.contains(Modifier::REVERSED));
-    let (x1, y1) = at(&buf, "TR-2023-0001");
+    let (x1, y1) = in_list(&buf, "TR-2023-0001");
     assert!(!buf[(x1, y1)].modifier.contains(Modifier::REVERSED));
     let text = screen(&buf);
     assert!(text.contains("TR-2023-0002  imported"));
@@ -383,8 +406,8 @@ fn sort_is_shown_in_header_and_status() {
     assert!(lines(&buf)[0].contains("sort site ▼"), "{}", lines(&buf)[0]);
     assert!(text.contains("Site▼"), "{text}");
     // Descending by site: Ur… before Troy.
-    let (_, ur) = at(&buf, "UR-1931-0417");
-    let (_, tr) = at(&buf, "TR-2023-0002");
+    let (_, ur) = at_in(&buf, "UR-1931-0417", 0, 69);
+    let (_, tr) = at_in(&buf, "TR-2023-0002", 0, 69);
     assert!(ur < tr);
 }
 
@@ -408,6 +431,7 @@ fn narrow_terminal_stacks_list_over_detail() {
     let app = app_with(a, 60, 30, false);
     let buf = draw(&app);
     let (_, list_y) = at(&buf, "TR-2023-0002");
+    assert!(list_y < 10);
     let (dx, dy) = at(&buf, "Detail");
     assert!(dy > list_y, "{}", screen(&buf));
     assert!(dx < 10);
@@ -430,7 +454,7 @@ fn measurements_are_listed() {
     let text = screen(&draw(&app));
     assert!(text.contains("TR-2023-0001  measured"), "{text}");
     assert!(
-        text.contains("rim_diamet… 182.4 mm ± 0.3  circle fit"),
+        text.contains("rim_diame… 182.4 mm ± 0.3  circle fit"),
         "{text}"
     );
     assert!(!text.contains("not measured yet"));
@@ -471,7 +495,7 @@ fn resize_relayouts() {
 /// update + draw. Slow to set up (the inserts), hence ignored by default:
 /// `cargo test --release --test tui -- --ignored --nocapture`.
 #[test]
-#[ignore]
+#[ignore = "slow: inserts 100k finds; run with --release -- --ignored --nocapture"]
 fn keypress_is_fast_with_100k_finds() {
     const N: u64 = 100_000;
     let dir = tempfile::tempdir().expect("tempdir");
@@ -493,6 +517,20 @@ fn keypress_is_fast_with_100k_finds() {
     })
     .expect("insert");
     println!("inserted {N} finds in {:.1?}", t.elapsed());
+
+    // For comparison: the catalogue's one-step `list_finds` at the same offsets (the TUI pages
+    // with its own two-step query, see src/tui/query.rs).
+    for offset in [0, N / 2, N - 150] {
+        let t = Instant::now();
+        let rows = a
+            .list_finds(&Default::default(), Default::default(), offset, 150)
+            .expect("list_finds");
+        println!(
+            "list_finds offset {offset:>6}: {:>9.2?} ({} rows)",
+            t.elapsed(),
+            rows.len()
+        );
+    }
 
     let t = Instant::now();
     let mut app = app_with(a, 80, 24, false);
@@ -546,6 +584,29 @@ fn keypress_is_fast_with_100k_finds() {
         .map(|_| step(&mut app, k(KeyCode::Char('k'))))
         .collect();
     report("k (up) at the end", &mut ups);
+    // Scrolling page by page to the middle: the window reloads every few pages, at growing
+    // offsets (the second half is read from the end).
+    let mut middle = Vec::new();
+    for sort_key in [SortKey::InventoryNo, SortKey::Site] {
+        while app.sort().key != sort_key {
+            press(&mut app, key(KeyCode::Char('s')));
+        }
+        let _ = step(&mut app, k(KeyCode::Home));
+        let mut to_middle = Vec::new();
+        while app.cursor() < N / 2 {
+            to_middle.push(step(&mut app, k(KeyCode::PageDown)));
+        }
+        to_middle.sort();
+        let p99 = to_middle[to_middle.len() * 99 / 100];
+        let label = format!("PgDn to the middle ({})", sort_key.label());
+        middle.push(report(&label, &mut to_middle));
+        println!("{:<28} p99    {p99:>9.2?}", "");
+    }
+    let (middle_median, middle_max) = middle[0];
+    while app.sort().key != SortKey::InventoryNo {
+        press(&mut app, key(KeyCode::Char('s')));
+    }
+    let _ = step(&mut app, k(KeyCode::Home));
     for _ in 1..SortKey::ALL.len() {
         let t = step(&mut app, k(KeyCode::Char('s')));
         println!("sort by {:<20} {t:>9.2?}", app.sort().key.label());
@@ -571,5 +632,10 @@ fn keypress_is_fast_with_100k_finds() {
     assert!(down_median < Duration::from_millis(16), "{down_median:?}");
     assert!(down_max < Duration::from_millis(100), "{down_max:?}");
     assert!(page_median < Duration::from_millis(16), "{page_median:?}");
-    assert!(jump_median < Duration::from_millis(50), "{jump_median:?}");
+    assert!(jump_median < Duration::from_millis(16), "{jump_median:?}");
+    assert!(
+        middle_median < Duration::from_millis(16),
+        "{middle_median:?}"
+    );
+    assert!(middle_max < Duration::from_millis(100), "{middle_max:?}");
 }

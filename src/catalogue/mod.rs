@@ -9,6 +9,7 @@
 //!
 //! This module knows records and SQL, never geometry.
 
+mod list;
 pub mod records;
 mod store;
 

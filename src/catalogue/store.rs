@@ -45,24 +45,7 @@ pub struct NewScan {
     pub warnings: Vec<String>,
 }
 
-/// Join condition selecting the latest scan `ls` of each find `f`.
-const LATEST_SCAN_ON: &str =
-    "ls.id = (SELECT max(s2.id) FROM scans s2 WHERE s2.find_id = f.id)";
-
-const STATE_SQL: &str = "CASE \
-    WHEN (SELECT state FROM jobs j WHERE j.find_id = f.id ORDER BY j.id DESC LIMIT 1) = 'failed' THEN 3 \
-    WHEN EXISTS (SELECT 1 FROM measurements m WHERE m.find_id = f.id) THEN 2 \
-    WHEN EXISTS (SELECT 1 FROM scans s WHERE s.find_id = f.id) THEN 1 \
-    ELSE 0 END";
-
-fn state_from_code(code: i64) -> FindState {
-    match code {
-        1 => FindState::Imported,
-        2 => FindState::Measured,
-        3 => FindState::Failed,
-        _ => FindState::NoScan,
-    }
-}
+use super::list::{self, STATE_SQL, state_from_code};
 
 impl Archive {
     /// Create a new, empty archive in `dir` (created if missing; it must not hold one yet).
@@ -299,16 +282,11 @@ impl Archive {
 
     /// Number of finds matching `filter`.
     pub fn count_finds(&self, filter: &FindFilter) -> Result<u64> {
-        let (cond, args) = filter_sql(filter);
-        let sql = format!("SELECT count(*) FROM finds f WHERE {cond}");
-        let n: i64 = self
-            .conn
-            .query_row(&sql, rusqlite::params_from_iter(args.iter()), |r| r.get(0))
-            .map_err(self.sql_err())?;
-        Ok(n.max(0) as u64)
+        list::count(&self.conn, filter).map_err(self.sql_err())
     }
 
-    /// One page of the finds list (`offset`, at most `limit` rows), filtered and sorted.
+    /// One page of the finds list (`offset`, at most `limit` rows), filtered and sorted (ties
+    /// broken by inventory number).
     pub fn list_finds(
         &self,
         filter: &FindFilter,
@@ -316,47 +294,20 @@ impl Archive {
         offset: u64,
         limit: u64,
     ) -> Result<Vec<FindSummary>> {
-        let (cond, args) = filter_sql(filter);
-        let order = match sort.key {
-            SortKey::InventoryNo => "f.inventory_no COLLATE NOCASE",
-            SortKey::Site => "f.site COLLATE NOCASE",
-            SortKey::Period => "f.period COLLATE NOCASE",
-            SortKey::ObjectType => "f.object_type COLLATE NOCASE",
-            SortKey::TypeName => "type_name COLLATE NOCASE",
-            SortKey::Triangles => "triangles",
-            SortKey::State => "state",
-        };
-        let dir = if sort.descending { "DESC" } else { "ASC" };
-        let sql = format!(
-            "SELECT f.id, f.inventory_no, f.site, f.period, f.object_type,
-                    (SELECT t.name FROM type_assignments a JOIN types t ON t.id = a.type_id
-                      WHERE a.find_id = f.id) AS type_name,
-                    ls.faces AS triangles,
-                    {STATE_SQL} AS state,
-                    coalesce(json_array_length(ls.warnings), 0) AS warnings
-               FROM finds f LEFT JOIN scans ls ON {LATEST_SCAN_ON}
-              WHERE {cond}
-              ORDER BY {order} {dir}, f.inventory_no COLLATE NOCASE {dir}, f.id {dir}
-              LIMIT {limit} OFFSET {offset}"
-        );
-        let mut st = self.conn.prepare(&sql).map_err(self.sql_err())?;
-        let rows = st
-            .query_map(rusqlite::params_from_iter(args.iter()), |r| {
-                Ok(FindSummary {
-                    id: r.get(0)?,
-                    inventory_no: r.get(1)?,
-                    site: r.get(2)?,
-                    period: r.get(3)?,
-                    object_type: r.get(4)?,
-                    type_name: r.get(5)?,
-                    triangles: r.get::<_, Option<i64>>(6)?.map(|v| v.max(0) as u64),
-                    state: state_from_code(r.get(7)?),
-                    warnings: r.get::<_, i64>(8)?.clamp(0, u32::MAX as i64) as u32,
-                })
-            })
-            .map_err(self.sql_err())?;
-        rows.collect::<std::result::Result<_, _>>()
-            .map_err(self.sql_err())
+        list::list_page(&self.conn, filter, sort, offset, limit).map_err(self.sql_err())
+    }
+
+    /// [`Archive::list_finds`] for a list known to hold `count` rows: a window in the second
+    /// half is read from the end, which is much cheaper deep in a large archive.
+    pub fn list_window(
+        &self,
+        filter: &FindFilter,
+        sort: FindSort,
+        offset: u64,
+        limit: u64,
+        count: u64,
+    ) -> Result<Vec<FindSummary>> {
+        list::list_window(&self.conn, filter, sort, offset, limit, count).map_err(self.sql_err())
     }
 
     /// Everything recorded about one find.
@@ -769,46 +720,4 @@ fn parse_attributes(s: &str) -> Vec<(String, String)> {
 
 fn parse_json(s: &str) -> serde_json::Value {
     serde_json::from_str(s).unwrap_or(serde_json::Value::Null)
-}
-
-/// SQL condition and arguments for a filter (arguments are bound, never interpolated).
-fn filter_sql(filter: &FindFilter) -> (String, Vec<String>) {
-    let mut conds = vec!["1".to_string()];
-    let mut args = Vec::new();
-    let like = |s: &str| {
-        let escaped = s
-            .trim()
-            .replace('\\', "\\\\")
-            .replace('%', "\\%")
-            .replace('_', "\\_");
-        format!("%{escaped}%")
-    };
-    let mut field = |col: &str, v: &Option<String>, conds: &mut Vec<String>| {
-        if let Some(v) = v.as_deref().filter(|v| !v.trim().is_empty()) {
-            args.push(like(v));
-            conds.push(format!("{col} LIKE ?{} ESCAPE '\\'", args.len()));
-        }
-    };
-    field("f.site", &filter.site, &mut conds);
-    field("f.period", &filter.period, &mut conds);
-    field("f.object_type", &filter.object_type, &mut conds);
-    field(
-        "(SELECT t.name FROM type_assignments a JOIN types t ON t.id = a.type_id \
-          WHERE a.find_id = f.id)",
-        &filter.type_name,
-        &mut conds,
-    );
-    if let Some(text) = filter.text.as_deref() {
-        for word in text.split_whitespace() {
-            args.push(like(word));
-            let n = args.len();
-            conds.push(format!(
-                "(f.inventory_no LIKE ?{n} ESCAPE '\\' OR f.site LIKE ?{n} ESCAPE '\\' \
-                  OR f.context LIKE ?{n} ESCAPE '\\' OR f.period LIKE ?{n} ESCAPE '\\' \
-                  OR f.material LIKE ?{n} ESCAPE '\\' OR f.object_type LIKE ?{n} ESCAPE '\\' \
-                  OR f.description LIKE ?{n} ESCAPE '\\' OR f.attributes LIKE ?{n} ESCAPE '\\')"
-            ));
-        }
-    }
-    (conds.join(" AND "), args)
 }

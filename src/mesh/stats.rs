@@ -248,9 +248,8 @@ mod tests {
         assert_eq!(s.non_manifold_edges, 0);
         assert_eq!(s.degenerate_faces, 0);
         // 12 box edges + 6 face diagonals.
-        let want = (4.0 * (2.0 + 3.0 + 4.0)
-            + 2.0 * (13f64.sqrt() + 20f64.sqrt() + 25f64.sqrt()))
-            / 18.0;
+        let want =
+            (4.0 * (2.0 + 3.0 + 4.0) + 2.0 * (13f64.sqrt() + 20f64.sqrt() + 25f64.sqrt())) / 18.0;
         assert!((s.mean_edge_mm - want).abs() < 1e-12);
     }
 
@@ -367,12 +366,7 @@ mod tests {
 
     #[test]
     fn degenerate_triangles_are_counted() {
-        let p = vec![
-            DVec3::ZERO,
-            DVec3::X,
-            DVec3::Y,
-            DVec3::new(2.0, 0.0, 0.0),
-        ];
+        let p = vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(2.0, 0.0, 0.0)];
         let t = vec![[0, 1, 2], [0, 1, 3], [2, 2, 1]];
         let s = MeshStats::compute(&mesh(p, t));
         assert_eq!(s.degenerate_faces, 2);

@@ -90,7 +90,11 @@ impl EdgeKey for u64 {
     }
     #[inline]
     fn parts(self) -> (u32, u32, bool) {
-        ((self >> 33) as u32, ((self >> 1) & 0xffff_ffff) as u32, self & 1 == 1)
+        (
+            (self >> 33) as u32,
+            ((self >> 1) & 0xffff_ffff) as u32,
+            self & 1 == 1,
+        )
     }
 }
 
@@ -107,7 +111,11 @@ impl EdgeKey for u128 {
     }
     #[inline]
     fn parts(self) -> (u32, u32, bool) {
-        ((self >> 65) as u32, ((self >> 1) & 0xffff_ffff) as u32, self & 1 == 1)
+        (
+            (self >> 65) as u32,
+            ((self >> 1) & 0xffff_ffff) as u32,
+            self & 1 == 1,
+        )
     }
 }
 
@@ -181,9 +189,7 @@ fn summarise<K: EdgeKey>(positions: &[DVec3], triangles: &[[u32; 3]]) -> EdgeSum
                 s.unique_edges += 1;
                 s.length_sum += positions[lo as usize].distance(positions[hi as usize]);
                 match count {
-                    1 => s
-                        .boundary_edges
-                        .push(if rev { [hi, lo] } else { [lo, hi] }),
+                    1 => s.boundary_edges.push(if rev { [hi, lo] } else { [lo, hi] }),
                     2 if forward != 1 => s.inconsistent_edges += 1,
                     2 => {}
                     _ => s.non_manifold_edges += 1,

@@ -429,6 +429,115 @@ pub fn ear_clip(poly: &[DVec2]) -> Vec<[usize; 3]> {
     tris
 }
 
+/// Improve a triangulation of a point set by Lawson edge flips until every interior edge is
+/// locally Delaunay (no new points; boundary edges are kept). Triangles are counter-clockwise
+/// index triples into `pts`; the result covers the same region.
+pub fn delaunay_flips(pts: &[DVec2], tris: &mut [[usize; 3]]) {
+    use std::collections::HashMap;
+    let orient = |a: DVec2, b: DVec2, c: DVec2| (b - a).perp_dot(c - a);
+    let in_circle = |a: DVec2, b: DVec2, c: DVec2, d: DVec2| {
+        let (ax, ay) = (a.x - d.x, a.y - d.y);
+        let (bx, by) = (b.x - d.x, b.y - d.y);
+        let (cx, cy) = (c.x - d.x, c.y - d.y);
+        (ax * ax + ay * ay) * (bx * cy - cx * by) - (bx * bx + by * by) * (ax * cy - cx * ay)
+            + (cx * cx + cy * cy) * (ax * by - bx * ay)
+    };
+    // Undirected edge -> the (up to two) triangles using it. Only looked up, never iterated.
+    let key = |a: usize, b: usize| (a.min(b), a.max(b));
+    let mut edges: HashMap<(usize, usize), [usize; 2]> = HashMap::new();
+    for (t, tri) in tris.iter().enumerate() {
+        for e in 0..3 {
+            let slot = edges
+                .entry(key(tri[e], tri[(e + 1) % 3]))
+                .or_insert([usize::MAX; 2]);
+            if slot[0] == usize::MAX {
+                slot[0] = t;
+            } else {
+                slot[1] = t;
+            }
+        }
+    }
+    let replace = |edges: &mut HashMap<(usize, usize), [usize; 2]>, e, from, to| {
+        if let Some(s) = edges.get_mut(&e) {
+            for x in s.iter_mut() {
+                if *x == from {
+                    *x = to;
+                }
+            }
+        }
+    };
+    let max_passes = 64;
+    for _ in 0..max_passes {
+        let mut changed = false;
+        for t in 0..tris.len() {
+            for e in 0..3 {
+                let (a, b, c) = (tris[t][e], tris[t][(e + 1) % 3], tris[t][(e + 2) % 3]);
+                let Some(&[t0, t1]) = edges.get(&key(a, b)) else {
+                    continue;
+                };
+                let u = if t0 == t { t1 } else { t0 };
+                if u == usize::MAX {
+                    continue;
+                }
+                let Some(d) = tris[u].iter().copied().find(|&v| v != a && v != b) else {
+                    continue;
+                };
+                let (pa, pb, pc, pd) = (pts[a], pts[b], pts[c], pts[d]);
+                if in_circle(pa, pb, pc, pd) <= 1e-12 * (pa - pb).length_squared().powi(2) {
+                    continue;
+                }
+                if orient(pa, pd, pc) <= 0.0 || orient(pd, pb, pc) <= 0.0 {
+                    continue;
+                }
+                tris[t] = [a, d, c];
+                tris[u] = [d, b, c];
+                edges.remove(&key(a, b));
+                edges.insert(key(c, d), [t, u]);
+                replace(&mut edges, key(a, d), u, t);
+                replace(&mut edges, key(b, c), t, u);
+                changed = true;
+                break;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+}
+
+/// Refine a triangulation of a polygon region with interior points: every triangle larger
+/// than an equilateral triangle of side `1.3·h` gets a point at its centroid, then edges are
+/// flipped to Delaunay; repeated until no triangle is too large (or `max_rounds`). Boundary
+/// edges are never touched, so the region and its boundary stay exactly the same. New points
+/// are appended to `pts`.
+pub fn refine_triangulation(pts: &mut Vec<DVec2>, tris: &mut Vec<[usize; 3]>, h: f64) {
+    let max_area = 3f64.sqrt() / 4.0 * (1.3 * h) * (1.3 * h);
+    for _round in 0..16 {
+        let mut next: Vec<[usize; 3]> = Vec::with_capacity(tris.len() * 2);
+        let mut split = false;
+        for t in tris.iter() {
+            let (a, b, c) = (pts[t[0]], pts[t[1]], pts[t[2]]);
+            let area = 0.5 * (b - a).perp_dot(c - a);
+            if area > max_area {
+                let p = (a + b + c) / 3.0;
+                pts.push(p);
+                let i = pts.len() - 1;
+                next.push([t[0], t[1], i]);
+                next.push([t[1], t[2], i]);
+                next.push([t[2], t[0], i]);
+                split = true;
+            } else {
+                next.push(*t);
+            }
+        }
+        *tris = next;
+        delaunay_flips(pts, tris);
+        if !split {
+            break;
+        }
+    }
+}
+
 /// The nearest hit of the ray `o + t·d` (`t > 1e-9`) with the segments of `line`; returns `t`.
 pub fn ray_polyline(o: DVec2, d: DVec2, line: &[DVec2]) -> Option<f64> {
     let mut best: Option<f64> = None;
@@ -545,6 +654,58 @@ mod tests {
             DVec2::new(0.0, 1.0),
         ];
         assert!(!is_simple_polygon(&bow));
+    }
+
+    #[test]
+    fn flips_make_a_band_zigzag() {
+        // A long thin band whose ear clipping tends to fan: flips keep area and improve angles.
+        let mut poly = Vec::new();
+        for i in 0..=20 {
+            poly.push(DVec2::new(i as f64, 0.0));
+        }
+        for i in (0..=20).rev() {
+            poly.push(DVec2::new(i as f64, 3.0));
+        }
+        let mut tris = ear_clip(&poly);
+        delaunay_flips(&poly, &mut tris);
+        let area: f64 = tris
+            .iter()
+            .map(|t| 0.5 * (poly[t[1]] - poly[t[0]]).perp_dot(poly[t[2]] - poly[t[0]]))
+            .sum();
+        assert!((area - 60.0).abs() < 1e-9);
+        assert!(tris.iter().all(|t| {
+            let (a, b, c) = (poly[t[0]], poly[t[1]], poly[t[2]]);
+            (b - a).perp_dot(c - a) > 0.0 && (a - b).length().max((b - c).length()) < 4.0
+        }));
+    }
+
+    #[test]
+    fn refinement_keeps_the_region() {
+        let mut poly = Vec::new();
+        for i in 0..=20 {
+            poly.push(DVec2::new(i as f64, 0.0));
+        }
+        for i in (0..=20).rev() {
+            poly.push(DVec2::new(i as f64, 3.0 + 0.1 * i as f64));
+        }
+        let n = poly.len();
+        let mut tris = ear_clip(&poly);
+        let mut pts = poly.clone();
+        refine_triangulation(&mut pts, &mut tris, 0.7);
+        assert!(pts.len() > n);
+        let area: f64 = tris
+            .iter()
+            .map(|t| 0.5 * (pts[t[1]] - pts[t[0]]).perp_dot(pts[t[2]] - pts[t[0]]))
+            .sum();
+        assert!((area - signed_area(&poly)).abs() < 1e-9);
+        assert!(tris.iter().all(|t| {
+            (pts[t[1]] - pts[t[0]]).perp_dot(pts[t[2]] - pts[t[0]]) > 0.0
+        }));
+        // Every boundary edge is still used, in boundary direction.
+        for k in 0..n {
+            let (a, b) = (k, (k + 1) % n);
+            assert!(tris.iter().any(|t| (0..3).any(|e| t[e] == a && t[(e + 1) % 3] == b)));
+        }
     }
 
     #[test]

@@ -8,7 +8,7 @@ use std::f64::consts::TAU;
 
 use glam::{DVec2, DVec3};
 
-use super::geom2::ear_clip;
+use super::geom2::{ear_clip, refine_triangulation};
 use crate::mesh::Mesh;
 
 /// A mesh with, for every vertex, the section vertex it came from and its angle.
@@ -134,15 +134,20 @@ pub fn revolve(
     rm
 }
 
-/// Sweep a closed counter-clockwise polygon from `theta_a[k]` to `theta_b[k]` (per polygon
-/// vertex, so the radial break faces may be wavy) with `counts[k]` steps, and close both
-/// ends with the triangulated polygon: a closed solid piece of a solid of revolution.
+/// Sweep a closed counter-clockwise polygon from `theta_a(z)` to `theta_b(z)` (so the radial
+/// break faces may be wavy) with `counts[k]` steps at polygon vertex `k`, and close both ends
+/// with the polygon, triangulated with interior points about `cap_edge` apart: a closed solid
+/// piece of a solid of revolution.
 pub fn sweep_piece(
     pts: &[DVec2],
     counts: &[usize],
-    theta_a: &[f64],
-    theta_b: &[f64],
+    theta_a: &dyn Fn(f64) -> f64,
+    theta_b: &dyn Fn(f64) -> f64,
+    cap_edge: f64,
 ) -> RingMesh {
+    let (theta_a_fn, theta_b_fn) = (theta_a, theta_b);
+    let theta_a: Vec<f64> = pts.iter().map(|p| theta_a_fn(p.y)).collect();
+    let theta_b_v: Vec<f64> = pts.iter().map(|p| theta_b_fn(p.y)).collect();
     let m = pts.len();
     let mut rm = RingMesh::default();
     let mut positions = Vec::new();
@@ -151,7 +156,7 @@ pub fn sweep_piece(
         rm.ring_start.push(positions.len() as u32);
         rm.ring_count.push(n as u32 + 1);
         for j in 0..=n {
-            let theta = theta_a[k] + (theta_b[k] - theta_a[k]) * j as f64 / n as f64;
+            let theta = theta_a[k] + (theta_b_v[k] - theta_a[k]) * j as f64 / n as f64;
             positions.push(ring_point(pts[k], theta));
             rm.vsec.push(k as u32);
             rm.vtheta.push(theta);
@@ -168,15 +173,26 @@ pub fn sweep_piece(
         let tb: Vec<f64> = (0..nb).map(|j| j as f64 / (nb - 1) as f64).collect();
         zip(&mut tris, &a, &ta, &b, &tb);
     }
-    for t in ear_clip(pts) {
+    let mut cap = ear_clip(pts);
+    let mut cap_pts = pts.to_vec();
+    refine_triangulation(&mut cap_pts, &mut cap, cap_edge);
+    // Interior cap points get a vertex on each break face.
+    let mut start_v: Vec<u32> = (0..m).map(|k| rm.ring_start[k]).collect();
+    let mut end_v: Vec<u32> = (0..m)
+        .map(|k| rm.ring_start[k] + rm.ring_count[k] - 1)
+        .collect();
+    for p in &cap_pts[m..] {
+        for (list, theta) in [(&mut start_v, theta_a_fn(p.y)), (&mut end_v, theta_b_fn(p.y))] {
+            list.push(positions.len() as u32);
+            positions.push(ring_point(*p, theta));
+            rm.vsec.push(u32::MAX);
+            rm.vtheta.push(theta);
+        }
+    }
+    for t in cap {
         // Start cap (θa side, outward −e_θ): counter-clockwise in (r, z) as is.
-        tris.push([
-            rm.ring_start[t[0]],
-            rm.ring_start[t[1]],
-            rm.ring_start[t[2]],
-        ]);
-        let end = |k: usize| rm.ring_start[k] + rm.ring_count[k] - 1;
-        tris.push([end(t[0]), end(t[2]), end(t[1])]);
+        tris.push([start_v[t[0]], start_v[t[1]], start_v[t[2]]]);
+        tris.push([end_v[t[0]], end_v[t[2]], end_v[t[1]]]);
     }
     rm.mesh = Mesh {
         positions,
@@ -224,9 +240,10 @@ mod tests {
             DVec2::new(26.0, 10.0),
             DVec2::new(21.0, 10.0),
         ];
-        let ta = [0.0, 0.01, 0.02, -0.01];
-        let tb = [1.0, 1.1, 1.05, 1.0];
-        let rm = sweep_piece(&pts, &[10, 12, 13, 9], &ta, &tb);
+        let ta = |z: f64| 0.01 * z;
+        let tb = |z: f64| 1.0 + 0.005 * z;
+        let rm = sweep_piece(&pts, &[10, 12, 13, 9], &ta, &tb, 1.0);
+        assert!(rm.mesh.positions.len() > 4 * 10 + 40);
         assert!(edge_balance(&rm.mesh));
     }
 }

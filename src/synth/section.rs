@@ -699,16 +699,12 @@ fn resample(
         h_eff[k] = h_prof[k].min(hc).max(0.02);
     }
 
-    let mut pts = Vec::new();
-    let mut parts = Vec::new();
-    let mut s_outer = Vec::new();
-    let mut hang = Vec::new();
+    let mut out = Dense::default();
+    let mut hang: Vec<f64> = Vec::new();
     let mut map = vec![0usize; n];
     let forced: Vec<usize> = (0..n).filter(|&k| d.forced[k] || k == 0).collect();
-    let mut push = |p: DVec2, part: Part, so: f64, ha: f64| {
-        pts.push(p);
-        parts.push(part);
-        s_outer.push(so);
+    let mut push = |out: &mut Dense, p: DVec2, part: Part, so: f64, ha: f64| {
+        out.push(p, part, false, so);
         hang.push(ha);
     };
     let lerp_nan = |a: f64, b: f64, t: f64| {
@@ -726,8 +722,8 @@ fn resample(
     }
     let at = |k: usize| if k == n { 0 } else { k };
     for &(a, b) in &ends {
-        map[a] = pts.len();
-        push(d.pts[a], d.part[a], d.s_outer[a], h_ang[a]);
+        map[a] = out.len();
+        push(&mut out, d.pts[a], d.part[a], d.s_outer[a], h_ang[a]);
         // Density integral over the piece.
         let idx: Vec<usize> = (a..=b).map(at).collect();
         let mut cum = vec![0.0];
@@ -755,27 +751,28 @@ fn resample(
             let p = d.pts[i0] + (d.pts[i1] - d.pts[i0]) * t;
             let so = lerp_nan(d.s_outer[i0], d.s_outer[i1], t);
             let ha = h_ang[i0] + (h_ang[i1] - h_ang[i0]) * t;
-            push(p, piece_part, so, ha);
+            push(&mut out, p, piece_part, so, ha);
         }
         for k in a + 1..b.min(n) {
-            map[k] = pts.len() - 1;
+            map[k] = out.len() - 1;
         }
     }
     if !closed {
-        map[last_forced] = pts.len();
+        map[last_forced] = out.len();
         push(
+            &mut out,
             d.pts[last_forced],
             d.part[last_forced],
             d.s_outer[last_forced],
             h_ang[last_forced],
         );
     }
-    let normals = Section::outward_normals(&pts, closed);
+    let normals = Section::outward_normals(&out.pts, closed);
     (
         Section {
-            pts,
-            parts,
-            s_outer,
+            pts: out.pts,
+            parts: out.part,
+            s_outer: out.s_outer,
             normals,
             h_ang: hang,
             closed,

@@ -13,7 +13,6 @@ use ratatui::layout::Rect;
 use super::TuiOptions;
 use super::keys::Context;
 use super::layout;
-use super::query;
 use super::theme::Theme;
 use super::view;
 use crate::catalogue::{Archive, FindDetail, FindFilter, FindSort, FindSummary, SortKey};
@@ -419,12 +418,12 @@ impl App {
         let offset = self.top.saturating_sub(margin);
         let limit = rows + 2 * margin;
         self.queries += 1;
-        match query::list_page(
-            self.archive.connection(),
+        match self.archive.list_window(
             &self.filter,
             self.sort,
             offset,
             limit,
+            self.count,
         ) {
             Ok(found) => {
                 self.window = Window {

@@ -11,9 +11,8 @@
 mod app;
 pub mod keys;
 mod layout;
-mod query;
 mod terminal;
-pub mod text;
+mod text;
 mod theme;
 mod view;
 
@@ -24,9 +23,8 @@ use std::time::Duration;
 use ratatui::crossterm::event::{self, Event};
 
 pub use app::{Action, App, Focus, Level, Message, Mode, update};
-pub use layout::{Areas, SIDE_BY_SIDE_MIN_WIDTH, areas};
 pub use theme::Theme;
-pub use view::{count_label, detail_lines, view};
+pub use view::view;
 
 use crate::catalogue::Archive;
 

@@ -34,6 +34,8 @@ pub fn truncate(s: &str, max: usize) -> String {
         out.push(c);
         used += w;
     }
+    // "Iron…", not "Iron …".
+    out.truncate(out.trim_end().len());
     out.push(ELLIPSIS);
     out
 }
@@ -170,6 +172,8 @@ mod tests {
         assert_eq!(width(&truncate_start("/home/a/archives/troy", 12)), 12);
         assert_eq!(fit("ab", 4), "ab  ");
         assert_eq!(fit("abcdef", 4), "abc…");
+        assert_eq!(truncate("Iron Age", 6), "Iron…");
+        assert_eq!(fit("Iron Age", 6), "Iron… ");
     }
 
     #[test]

@@ -62,6 +62,8 @@ fn draw_status(app: &App, frame: &mut Frame, rect: Rect) {
         sort_arrow(sort.descending)
     ));
     let title = " sherd ";
+    // The counts, search and sort matter more than the path: cut the path first.
+    let right = truncate(&right, usize::from(rect.width).saturating_sub(width(title)));
     let room = usize::from(rect.width).saturating_sub(width(title) + width(&right) + 1);
     let path = text::truncate_start(app.root_label(), room);
     let pad = usize::from(rect.width).saturating_sub(width(title) + width(&path) + width(&right));
@@ -108,14 +110,25 @@ struct Columns {
     state: u16,
 }
 
+/// Widen `w` towards `to` out of `spare`.
+fn grow(w: &mut u16, to: u16, spare: &mut u16) {
+    let by = to.saturating_sub(*w).min(*spare);
+    *w += by;
+    *spare -= by;
+}
+
 impl Columns {
     const MARKER: u16 = 1;
     const GAPS: u16 = 6;
 
-    /// Share `width` columns: inventory numbers first, then full state words, then the rest.
-    fn for_width(width: u16) -> Columns {
+    /// Share `width` columns. The inventory number comes first (as wide as the widest shown,
+    /// `inventory_want`, up to 14 columns), then site, type and period grow in turns to a
+    /// modest width, then the state gets its full word, then the text columns grow further,
+    /// and what is left goes to the inventory number (up to 20) and the site.
+    fn for_width(width: u16, inventory_want: u16) -> Columns {
+        let want = inventory_want.clamp(5, 20);
         let mut c = Columns {
-            inventory: 8,
+            inventory: want.min(8),
             kind: 4,
             site: 4,
             period: 4,
@@ -124,38 +137,34 @@ impl Columns {
         };
         let used = Self::MARKER + Self::GAPS + c.sum();
         let mut spare = width.saturating_sub(used);
-        let grow = |w: &mut u16, to: u16, spare: &mut u16| {
-            let by = to.saturating_sub(*w).min(*spare);
-            *w += by;
-            *spare -= by;
-        };
-        grow(&mut c.inventory, 14, &mut spare);
+        grow(&mut c.inventory, want.min(14), &mut spare);
+        c.round_robin([9, 7, 7], &mut spare);
         if spare >= 4 {
             grow(&mut c.state, 8, &mut spare);
         }
-        // Then one column at a time, round robin, up to a comfortable width...
-        let prefs = [14u16, 12, 12];
-        while spare > 0 {
-            let before = spare;
-            for (i, pref) in prefs.iter().enumerate() {
-                let w = match i {
-                    0 => &mut c.site,
-                    1 => &mut c.kind,
-                    _ => &mut c.period,
-                };
-                if spare > 0 && *w < *pref {
+        c.round_robin([16, 12, 14], &mut spare);
+        grow(&mut c.inventory, want, &mut spare);
+        c.site += spare;
+        c
+    }
+
+    /// Widen site, type and period in turns, one column at a time, up to `prefs`.
+    fn round_robin(&mut self, prefs: [u16; 3], spare: &mut u16) {
+        while *spare > 0 {
+            let before = *spare;
+            for (w, pref) in [&mut self.site, &mut self.kind, &mut self.period]
+                .into_iter()
+                .zip(prefs)
+            {
+                if *spare > 0 && *w < pref {
                     *w += 1;
-                    spare -= 1;
+                    *spare -= 1;
                 }
             }
-            if spare == before {
+            if *spare == before {
                 break;
             }
         }
-        // ... and what is left to the inventory number and the site.
-        grow(&mut c.inventory, 20, &mut spare);
-        c.site += spare;
-        c
     }
 
     fn sum(&self) -> u16 {
@@ -223,26 +232,25 @@ fn list_row<'a>(theme: Theme, r: &FindSummary, cols: &Columns) -> Row<'a> {
 
 fn header_row<'a>(app: &App, cols: &Columns) -> Row<'a> {
     let sort = app.sort();
-    let label = |name: &str, key: SortKey, w: u16| {
-        let w = usize::from(w);
-        if sort.key == key {
-            format!(
-                "{}{}",
-                truncate(name, w.saturating_sub(1)),
-                sort_arrow(sort.descending)
-            )
+    // The long name when it fits, else the short one; the sorted column gets an arrow.
+    let label = |long: &str, short: &str, key: SortKey, w: u16| {
+        let arrow = if sort.key == key {
+            sort_arrow(sort.descending)
         } else {
-            truncate(name, w)
-        }
+            ""
+        };
+        let room = usize::from(w).saturating_sub(width(arrow));
+        let name = if width(long) <= room { long } else { short };
+        format!("{}{arrow}", truncate(name, room))
     };
     Row::new(vec![
         String::new(),
-        label("Inventory", SortKey::InventoryNo, cols.inventory),
-        label("Type", SortKey::ObjectType, cols.kind),
-        label("Site", SortKey::Site, cols.site),
-        label("Period", SortKey::Period, cols.period),
-        label("Tris", SortKey::Triangles, cols.triangles),
-        label("State", SortKey::State, cols.state),
+        label("Inventory", "Inv.", SortKey::InventoryNo, cols.inventory),
+        label("Type", "Type", SortKey::ObjectType, cols.kind),
+        label("Site", "Site", SortKey::Site, cols.site),
+        label("Period", "Per.", SortKey::Period, cols.period),
+        label("Tris", "Tri", SortKey::Triangles, cols.triangles),
+        label("State", "St.", SortKey::State, cols.state),
     ])
     .style(app.theme().header())
 }
@@ -292,9 +300,14 @@ fn draw_list(app: &App, frame: &mut Frame, rect: Rect) {
         frame.render_widget(Paragraph::new(lines).centered(), body);
         return;
     }
-    let cols = Columns::for_width(inner.width);
     let visible = layout::list_rows(rect) as u64;
     let end = (app.top() + visible).min(app.count());
+    let widest = (app.top()..end)
+        .filter_map(|pos| app.row(pos))
+        .map(|r| width(&r.inventory_no))
+        .max()
+        .unwrap_or(0);
+    let cols = Columns::for_width(inner.width, u16::try_from(widest).unwrap_or(u16::MAX));
     let selected_style = if focused || *app.mode() == Mode::Help {
         theme.selected()
     } else {
@@ -325,8 +338,9 @@ const LABEL: usize = 11;
 
 /// A `label  value` line: the value's parts are styled and cut to the pane's width.
 fn field(theme: Theme, w: usize, label: &str, parts: Vec<(String, Style)>) -> Line<'static> {
-    let label_w = LABEL.min(w / 3);
-    let mut spans = vec![Span::styled(fit(label, label_w), theme.dim())];
+    let label_w = LABEL.min(w / 2);
+    let label = format!("{} ", fit(label, label_w.saturating_sub(1)));
+    let mut spans = vec![Span::styled(label, theme.dim())];
     let mut room = w.saturating_sub(label_w);
     for (s, style) in parts {
         if room == 0 {
@@ -369,7 +383,14 @@ fn scan_lines(theme: Theme, w: usize, scan: &ScanRecord, lines: &mut Vec<Line<'s
     let size: Vec<String> = (0..3)
         .map(|i| text::mm(scan.bbox_max_mm[i] - scan.bbox_min_mm[i]))
         .collect();
-    lines.push(plain(theme, w, "Size", format!("{} mm", size.join(" × "))));
+    let roomy = format!("{} mm", size.join(" × "));
+    let value_room = w.saturating_sub(LABEL.min(w / 2));
+    let size = if width(&roomy) <= value_room {
+        roomy
+    } else {
+        format!("{} mm", size.join("×"))
+    };
+    lines.push(plain(theme, w, "Size", size));
     if let Some(a) = scan.surface_area_mm2 {
         lines.push(plain(
             theme,
@@ -700,17 +721,27 @@ mod tests {
     fn columns_fit_the_width() {
         // Below the minimum (35 columns) the table squeezes the columns itself.
         assert_eq!(
-            Columns::MARKER + Columns::GAPS + Columns::for_width(20).sum(),
+            Columns::MARKER + Columns::GAPS + Columns::for_width(20, 12).sum(),
             35
         );
-        for w in [35u16, 44, 60, 67, 100, 200] {
-            let c = Columns::for_width(w);
-            assert_eq!(Columns::MARKER + Columns::GAPS + c.sum(), w, "{w}: {c:?}");
+        for want in [0u16, 9, 12, 14, 30] {
+            for w in [35u16, 44, 60, 67, 100, 200] {
+                let c = Columns::for_width(w, want);
+                assert_eq!(Columns::MARKER + Columns::GAPS + c.sum(), w, "{w}: {c:?}");
+            }
         }
-        let c = Columns::for_width(44);
-        assert_eq!(c.inventory, 14);
-        let wide = Columns::for_width(67);
+        // At 80×24 (44 columns inside the list) a 12-character number is shown whole.
+        let c = Columns::for_width(44, 12);
+        assert_eq!(c.inventory, 12);
+        assert_eq!(c.state, 4);
+        // Short numbers leave room for the others.
+        let short = Columns::for_width(44, 9);
+        assert_eq!(short.inventory, 9);
+        assert!(short.site >= 7, "{short:?}");
+        let wide = Columns::for_width(67, 12);
         assert_eq!(wide.state, 8);
         assert!(wide.site >= 10);
+        // Long numbers get up to 20 columns once the others are comfortable.
+        assert_eq!(Columns::for_width(120, 24).inventory, 20);
     }
 }

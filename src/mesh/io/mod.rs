@@ -277,6 +277,15 @@ pub fn load_bytes(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Scan,
         None => (Units::guess_from_extent((hi - lo).max_element()), true),
     };
     mesh.scale(units.to_mm());
+    if let Some(normals) = &mut mesh.normals {
+        let rescaled = unit_normals(normals);
+        if rescaled > 0 {
+            warnings.push(format!(
+                "{rescaled} of {} normals were not of unit length and were normalised",
+                normals.len()
+            ));
+        }
+    }
     if mesh.is_point_cloud() {
         warnings.push(format!(
             "point cloud: {} points, no faces",
@@ -293,6 +302,25 @@ pub fn load_bytes(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Scan,
         units_guessed,
         warnings,
     })
+}
+
+/// Scale normals whose length is off by more than 1e-5 to unit length (zero stays zero;
+/// normals already of unit length are kept bit for bit); returns how many were rescaled.
+fn unit_normals(normals: &mut [glam::Vec3]) -> usize {
+    use rayon::prelude::*;
+    normals
+        .par_iter_mut()
+        .with_min_len(1 << 14)
+        .map(|n| {
+            let len = n.length();
+            if (len - 1.0).abs() > 1e-5 && len > 0.0 && len.is_finite() {
+                *n /= len;
+                1
+            } else {
+                0
+            }
+        })
+        .sum()
 }
 
 /// Lowercase hex sha256 of `bytes`.
@@ -347,7 +375,9 @@ fn detect(path: &Path, bytes: &[u8]) -> PResult<Family> {
         .unwrap_or_default();
     let sample = &bytes[..bytes.len().min(4096)];
     let textual = text::looks_textual(sample);
-    if textual && stl::starts_with_solid(bytes) && (text::contains(&bytes[..bytes.len().min(1 << 16)], b"facet") || ext == "stl")
+    if textual
+        && stl::starts_with_solid(bytes)
+        && (text::contains(&bytes[..bytes.len().min(1 << 16)], b"facet") || ext == "stl")
     {
         return Ok(Family::StlAscii);
     }

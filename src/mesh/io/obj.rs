@@ -8,7 +8,7 @@
 //! are dropped with a warning. `v x y z r g b` colours are kept when every `v` has them.
 //! `o`, `g`, `s`, `usemtl` are ignored; `mtllib` files and the textures they name are
 //! checked, and a missing one is a warning. Free-form geometry, lines and points are skipped
-//! with a warning.
+//! with a warning. Line continuations (a backslash ending a line) are not supported.
 
 use std::io::Write;
 use std::path::Path;
@@ -26,10 +26,11 @@ const KEYWORDS: &[&[u8]] = &[
 
 /// Whether the first statements of `sample` are OBJ statements.
 pub(crate) fn looks_like_obj(sample: &[u8]) -> bool {
+    let sample = text::strip_bom(sample);
     let mut seen = 0;
     // The last line of the sample may be cut; look only at complete lines.
     let complete = match sample.iter().rposition(|&b| b == b'\n') {
-        Some(i) if sample.len() == 4096 => &sample[..i],
+        Some(i) if sample.len() >= 4093 => &sample[..i],
         _ => sample,
     };
     for (_, line) in text::lines(complete) {
@@ -96,7 +97,10 @@ fn numbers<'a>(
         out[k] = text::parse_f64(w).ok_or_else(|| {
             value_err(
                 line,
-                format!("`{}` is not a number (in a `{what}` statement)", text::show(w)),
+                format!(
+                    "`{}` is not a number (in a `{what}` statement)",
+                    text::show(w)
+                ),
             )
         })?;
         k += 1;
@@ -148,7 +152,10 @@ impl State {
             let (v, vt, vn) = corner_parts(w).ok_or_else(|| {
                 value_err(
                     line,
-                    format!("`{}` is not a vertex reference (v, v/vt, v//vn or v/vt/vn)", text::show(w)),
+                    format!(
+                        "`{}` is not a vertex reference (v, v/vt, v//vn or v/vt/vn)",
+                        text::show(w)
+                    ),
                 )
             })?;
             let vi = if v > 0 {
@@ -287,6 +294,7 @@ fn out_of_range(line: u64, index: i64, vertices: usize) -> Fail {
 
 /// Parse an OBJ file; `path` locates material libraries.
 pub(crate) fn parse(bytes: &[u8], path: &Path) -> PResult<Parsed> {
+    let bytes = text::strip_bom(bytes);
     let mut st = State::default();
     let lines_guess = bytes.len() / 32;
     st.positions.reserve(lines_guess / 3);
@@ -404,9 +412,7 @@ fn per_position<T: Copy + Default + PartialEq>(
                 ));
                 return None;
             }
-            let Some(s) = slot.get_mut(t[k] as usize) else {
-                return None;
-            };
+            let s = slot.get_mut(t[k] as usize)?;
             if *s == NONE {
                 *s = ci;
             } else if *s != ci && values.get(*s as usize) != values.get(ci as usize) {
@@ -476,8 +482,7 @@ fn resolve(dir: &Path, name: &str) -> std::path::PathBuf {
 /// its last word.
 fn texture_exists(dir: &Path, t: &str) -> bool {
     resolve(dir, t).is_file()
-        || t
-            .split_ascii_whitespace()
+        || t.split_ascii_whitespace()
             .last()
             .is_some_and(|last| resolve(dir, last).is_file())
 }

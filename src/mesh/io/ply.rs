@@ -254,6 +254,8 @@ enum PropKind {
 struct Property {
     name: String,
     kind: PropKind,
+    /// Header line of the property.
+    line: u64,
 }
 
 #[derive(Debug, Clone)]
@@ -261,6 +263,8 @@ struct Element {
     name: String,
     count: u64,
     props: Vec<Property>,
+    /// Header line of the element.
+    line: u64,
 }
 
 #[derive(Debug)]
@@ -353,6 +357,7 @@ fn parse_header(bytes: &[u8]) -> PResult<Header> {
                     name: name.to_string(),
                     count,
                     props: Vec::new(),
+                    line: line_no,
                 });
             }
             "property" => {
@@ -374,7 +379,9 @@ fn parse_header(bytes: &[u8]) -> PResult<Header> {
                     if !count.is_int() {
                         return Err(header_err(
                             line_no,
-                            format!("list `{pname}` has a count of type `{ctype}` (must be an integer type)"),
+                            format!(
+                                "list `{pname}` has a count of type `{ctype}` (must be an integer type)"
+                            ),
                         ));
                     }
                     kind = PropKind::List { count, item };
@@ -389,6 +396,7 @@ fn parse_header(bytes: &[u8]) -> PResult<Header> {
                 el.props.push(Property {
                     name: name.to_string(),
                     kind,
+                    line: line_no,
                 });
             }
             "end_header" => {
@@ -405,8 +413,12 @@ fn parse_header(bytes: &[u8]) -> PResult<Header> {
 }
 
 fn scalar_type(name: &str, line: u64) -> PResult<Scalar> {
-    Scalar::from_name(name)
-        .ok_or_else(|| header_err(line, format!("unknown scalar type `{}`", text::show(name.as_bytes()))))
+    Scalar::from_name(name).ok_or_else(|| {
+        header_err(
+            line,
+            format!("unknown scalar type `{}`", text::show(name.as_bytes())),
+        )
+    })
 }
 
 fn finish_header(
@@ -480,14 +492,14 @@ struct VertexLayout {
     ignored: Vec<String>,
 }
 
-fn vertex_layout(el: &Element, line: u64) -> PResult<VertexLayout> {
+fn vertex_layout(el: &Element) -> PResult<VertexLayout> {
     let mut types: [Option<Scalar>; N_ROLES] = [None; N_ROLES];
     let mut roles = Vec::with_capacity(el.props.len());
     let mut ignored = Vec::new();
     for p in &el.props {
         let mut role = vertex_role(&p.name);
         match p.kind {
-            PropKind::Scalar(ty) if role != Role::Skip => {
+            PropKind::Scalar(ty) if (role as usize) < N_ROLES => {
                 let slot = &mut types[role as usize];
                 if slot.is_some() {
                     // A second property for the same role (e.g. `s` after `u`): keep the first.
@@ -508,7 +520,7 @@ fn vertex_layout(el: &Element, line: u64) -> PResult<VertexLayout> {
     let has = |r: Role| types[r as usize].is_some();
     if !(has(Role::X) && has(Role::Y) && has(Role::Z)) {
         return Err(header_err(
-            line,
+            el.line,
             "the vertex element lacks one of the properties x, y, z",
         ));
     }
@@ -640,7 +652,7 @@ enum ElementUse {
 
 /// Roles of the properties of a face or strip element (the index list, everything else
 /// skipped); `None` when the element has no index list.
-fn index_roles(el: &Element, line: u64) -> PResult<Option<Vec<Role>>> {
+fn index_roles(el: &Element) -> PResult<Option<Vec<Role>>> {
     let mut found = false;
     let mut roles = Vec::with_capacity(el.props.len());
     for p in &el.props {
@@ -650,13 +662,13 @@ fn index_roles(el: &Element, line: u64) -> PResult<Option<Vec<Role>>> {
                 PropKind::List { item, .. } if item.is_int() => {}
                 PropKind::List { .. } => {
                     return Err(header_err(
-                        line,
+                        p.line,
                         format!("`{}` of `{}` has a non-integer item type", p.name, el.name),
                     ));
                 }
                 PropKind::Scalar(_) => {
                     return Err(header_err(
-                        line,
+                        p.line,
                         format!("`{}` of `{}` must be a list", p.name, el.name),
                     ));
                 }
@@ -683,7 +695,7 @@ struct Faces {
 }
 
 impl Faces {
-    /// Check one index of record `index` of `element`.
+    /// Check one vertex index (`-1` restarts a strip where `allow_restart`).
     fn check(&self, v: i64, allow_restart: bool) -> Result<u32, LoadErrorKind> {
         if allow_restart && v == -1 {
             return Ok(u32::MAX);
@@ -746,16 +758,19 @@ pub(crate) fn parse(bytes: &[u8]) -> PResult<Parsed> {
         let mut roles = None;
         match el.name.as_str() {
             "vertex" if vertex_count.is_none() => {
-                let l = vertex_layout(el, header.data_line.saturating_sub(1))?;
+                let l = vertex_layout(el)?;
                 if !l.ignored.is_empty() {
-                    warnings.push(format!("ignored vertex properties: {}", l.ignored.join(", ")));
+                    warnings.push(format!(
+                        "ignored vertex properties: {}",
+                        l.ignored.join(", ")
+                    ));
                 }
                 layout = Some(l);
                 vertex_count = Some(el.count);
                 u = ElementUse::Vertex;
             }
             "face" | "tristrips" if !(el.name == "face" && has_faces) => {
-                roles = index_roles(el, header.data_line.saturating_sub(1))?;
+                roles = index_roles(el)?;
                 if roles.is_some() {
                     u = if el.name == "face" {
                         has_faces = true;
@@ -768,7 +783,10 @@ pub(crate) fn parse(bytes: &[u8]) -> PResult<Parsed> {
             _ => {}
         }
         if u == ElementUse::Skip && el.count > 0 {
-            warnings.push(format!("skipped element `{}` ({} records)", el.name, el.count));
+            warnings.push(format!(
+                "skipped element `{}` ({} records)",
+                el.name, el.count
+            ));
         }
         uses.push(u);
         face_roles.push(roles);
@@ -885,10 +903,11 @@ fn ascii_value(toks: &mut Tokens<'_>, ty: Scalar, el: &Element, index: u64) -> P
     let Some(tok) = toks.next_token() else {
         return Err(ascii_eof(toks, el, index));
     };
-    let v = if ty.is_int() {
-        text::parse_i64(tok).map(|v| v as f64)
-    } else {
-        text::parse_f64(tok)
+    let v = match ty {
+        Scalar::F64 => text::parse_f64(tok),
+        // A `float` property holds the nearest f32, as in a binary file.
+        Scalar::F32 => text::parse_f32(tok).map(f64::from),
+        _ => text::parse_i64(tok).map(|v| v as f64),
     };
     v.ok_or_else(|| {
         fail(
@@ -956,8 +975,8 @@ fn ascii_vertices(
                     if first_line == 0 {
                         first_line = toks.line();
                     }
-                    if *role != Role::Skip {
-                        vals[*role as usize] = v;
+                    if let Some(slot) = vals.get_mut(*role as usize) {
+                        *slot = v;
                     }
                 }
                 PropKind::List { item, .. } => {
@@ -970,7 +989,11 @@ fn ascii_vertices(
         }
         out.push(&vals, layout).map_err(|m| {
             fail(
-                Location::Line(if first_line == 0 { toks.line() } else { first_line }),
+                Location::Line(if first_line == 0 {
+                    toks.line()
+                } else {
+                    first_line
+                }),
                 LoadErrorKind::NonFinite(format!("vertex {i}: {m}")),
             )
         })?;
@@ -1143,7 +1166,13 @@ impl Cursor<'_> {
     }
 
     /// Read a list length and check that its items fit in the data.
-    fn list_len(&mut self, count: Scalar, item: Scalar, el: &Element, index: u64) -> PResult<usize> {
+    fn list_len(
+        &mut self,
+        count: Scalar,
+        item: Scalar,
+        el: &Element,
+        index: u64,
+    ) -> PResult<usize> {
         let at = self.pos;
         let n = self.int(count, el, index)?;
         let n = usize::try_from(n).map_err(|_| {
@@ -1185,8 +1214,179 @@ fn count_mismatch(el: &Element, start: usize, stride: usize, available: usize) -
 /// Records per parallel work item.
 const CHUNK: usize = 1 << 14;
 
+/// Reads one PLY scalar type in one byte order; lets the hot loops be compiled per layout.
+trait Reader {
+    /// Bytes per value.
+    const SIZE: usize;
+    /// The value at `off` in `rec` (NaN when out of the record, which the callers rule out).
+    fn f64_at(rec: &[u8], off: usize) -> f64;
+    /// The value at `off` in `rec` as an integer (-1 when out of the record).
+    fn i64_at(rec: &[u8], off: usize) -> i64;
+}
+
+macro_rules! reader {
+    ($name:ident, $t:ty, $n:expr, $from:ident) => {
+        struct $name;
+        #[allow(clippy::unnecessary_cast)]
+        impl Reader for $name {
+            const SIZE: usize = $n;
+            #[inline(always)]
+            fn f64_at(rec: &[u8], off: usize) -> f64 {
+                rec.get(off..off + $n)
+                    .and_then(|b| <[u8; $n]>::try_from(b).ok())
+                    .map_or(f64::NAN, |a| <$t>::$from(a) as f64)
+            }
+            #[inline(always)]
+            fn i64_at(rec: &[u8], off: usize) -> i64 {
+                rec.get(off..off + $n)
+                    .and_then(|b| <[u8; $n]>::try_from(b).ok())
+                    .map_or(-1, |a| <$t>::$from(a) as i64)
+            }
+        }
+    };
+}
+
+reader!(RI8, i8, 1, from_le_bytes);
+reader!(RU8, u8, 1, from_le_bytes);
+reader!(RI16Le, i16, 2, from_le_bytes);
+reader!(RI16Be, i16, 2, from_be_bytes);
+reader!(RU16Le, u16, 2, from_le_bytes);
+reader!(RU16Be, u16, 2, from_be_bytes);
+reader!(RI32Le, i32, 4, from_le_bytes);
+reader!(RI32Be, i32, 4, from_be_bytes);
+reader!(RU32Le, u32, 4, from_le_bytes);
+reader!(RU32Be, u32, 4, from_be_bytes);
+reader!(RF32Le, f32, 4, from_le_bytes);
+reader!(RF32Be, f32, 4, from_be_bytes);
+reader!(RF64Le, f64, 8, from_le_bytes);
+reader!(RF64Be, f64, 8, from_be_bytes);
+
+/// Evaluate `$body` with the type alias `$R` naming the [`Reader`] for `$ty` and `$be`.
+macro_rules! with_reader {
+    ($ty:expr, $be:expr, |$R:ident| $body:expr) => {
+        match ($ty, $be) {
+            (Scalar::I8, _) => {
+                type $R = RI8;
+                $body
+            }
+            (Scalar::U8, _) => {
+                type $R = RU8;
+                $body
+            }
+            (Scalar::I16, false) => {
+                type $R = RI16Le;
+                $body
+            }
+            (Scalar::I16, true) => {
+                type $R = RI16Be;
+                $body
+            }
+            (Scalar::U16, false) => {
+                type $R = RU16Le;
+                $body
+            }
+            (Scalar::U16, true) => {
+                type $R = RU16Be;
+                $body
+            }
+            (Scalar::I32, false) => {
+                type $R = RI32Le;
+                $body
+            }
+            (Scalar::I32, true) => {
+                type $R = RI32Be;
+                $body
+            }
+            (Scalar::U32, false) => {
+                type $R = RU32Le;
+                $body
+            }
+            (Scalar::U32, true) => {
+                type $R = RU32Be;
+                $body
+            }
+            (Scalar::F32, false) => {
+                type $R = RF32Le;
+                $body
+            }
+            (Scalar::F32, true) => {
+                type $R = RF32Be;
+                $body
+            }
+            (Scalar::F64, false) => {
+                type $R = RF64Le;
+                $body
+            }
+            (Scalar::F64, true) => {
+                type $R = RF64Be;
+                $body
+            }
+        }
+    };
+}
+
+/// Decode three same-typed fields of every fixed-size record (positions).
+fn decode_dvec3<R: Reader>(block: &[u8], stride: usize, o: [usize; 3]) -> Vec<DVec3> {
+    block
+        .par_chunks_exact(stride)
+        .with_min_len(CHUNK)
+        .map(|r| DVec3::new(R::f64_at(r, o[0]), R::f64_at(r, o[1]), R::f64_at(r, o[2])))
+        .collect()
+}
+
+/// Decode three same-typed fields of every fixed-size record as `f32` (normals).
+fn decode_vec3<R: Reader>(block: &[u8], stride: usize, o: [usize; 3]) -> Vec<Vec3> {
+    block
+        .par_chunks_exact(stride)
+        .with_min_len(CHUNK)
+        .map(|r| {
+            Vec3::new(
+                R::f64_at(r, o[0]) as f32,
+                R::f64_at(r, o[1]) as f32,
+                R::f64_at(r, o[2]) as f32,
+            )
+        })
+        .collect()
+}
+
+/// Marks a face the fast path cannot take (not a triangle, or an index out of range).
+const NOT_FAST: [u32; 3] = [u32::MAX; 3];
+
+/// Decode triangle records: count of type `C` at `off` (must be 3), then three `I` indices.
+fn decode_triangles<C: Reader, I: Reader>(
+    block: &[u8],
+    stride: usize,
+    off: usize,
+    nverts: u64,
+) -> Vec<[u32; 3]> {
+    block
+        .par_chunks_exact(stride)
+        .with_min_len(CHUNK)
+        .map(|r| {
+            if C::i64_at(r, off) != 3 {
+                return NOT_FAST;
+            }
+            let o = off + C::SIZE;
+            let t = [
+                I::i64_at(r, o),
+                I::i64_at(r, o + I::SIZE),
+                I::i64_at(r, o + 2 * I::SIZE),
+            ];
+            // Negative values become huge as u64 and fail the test too.
+            if t.iter().all(|&v| (v as u64) < nverts) {
+                t.map(|v| v as u32)
+            } else {
+                NOT_FAST
+            }
+        })
+        .collect()
+}
+
 fn binary_vertices(cur: &mut Cursor<'_>, el: &Element, layout: &VertexLayout) -> PResult<Vertices> {
-    let has_lists = el.props.iter().any(|p| matches!(p.kind, PropKind::List { .. }));
+    let has_lists = el
+        .props
+        .iter()
+        .any(|p| matches!(p.kind, PropKind::List { .. }));
     if has_lists {
         return binary_vertices_slow(cur, el, layout);
     }
@@ -1206,8 +1406,8 @@ fn binary_vertices(cur: &mut Cursor<'_>, el: &Element, layout: &VertexLayout) ->
     let mut off = 0;
     for (p, role) in el.props.iter().zip(&layout.roles) {
         if let PropKind::Scalar(t) = p.kind {
-            if *role != Role::Skip && *role != Role::Indices {
-                fields[*role as usize] = (off, t);
+            if let Some(slot) = fields.get_mut(*role as usize) {
+                *slot = (off, t);
             }
             off += t.size();
         }
@@ -1217,14 +1417,22 @@ fn binary_vertices(cur: &mut Cursor<'_>, el: &Element, layout: &VertexLayout) ->
         rec.get(o..).and_then(|b| read_at(b, t, be)).unwrap_or(0.0)
     };
     let rec = |i: usize| block.get(i * stride..(i + 1) * stride).unwrap_or(&[]);
-    let positions: Vec<DVec3> = (0..n)
-        .into_par_iter()
-        .with_min_len(CHUNK)
-        .map(|i| {
-            let r = rec(i);
-            DVec3::new(get(r, Role::X), get(r, Role::Y), get(r, Role::Z))
-        })
-        .collect();
+    let field = |r: Role| fields[r as usize];
+    let same_type = |a: Role, b: Role, c: Role| {
+        let t = field(a).1;
+        (field(b).1 == t && field(c).1 == t).then_some((t, [field(a).0, field(b).0, field(c).0]))
+    };
+    let positions: Vec<DVec3> = match same_type(Role::X, Role::Y, Role::Z) {
+        Some((t, o)) => with_reader!(t, be, |R| decode_dvec3::<R>(block, stride, o)),
+        None => (0..n)
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(|i| {
+                let r = rec(i);
+                DVec3::new(get(r, Role::X), get(r, Role::Y), get(r, Role::Z))
+            })
+            .collect(),
+    };
     if let Some(i) = positions.par_iter().position_first(|p| !p.is_finite()) {
         return Err(fail(
             Location::Element {
@@ -1234,20 +1442,23 @@ fn binary_vertices(cur: &mut Cursor<'_>, el: &Element, layout: &VertexLayout) ->
             LoadErrorKind::NonFinite(nonfinite_message(positions[i])),
         ));
     }
-    let normals = layout.normals.then(|| {
-        (0..n)
-            .into_par_iter()
-            .with_min_len(CHUNK)
-            .map(|i| {
-                let r = rec(i);
-                Vec3::new(
-                    get(r, Role::Nx) as f32,
-                    get(r, Role::Ny) as f32,
-                    get(r, Role::Nz) as f32,
-                )
-            })
-            .collect()
-    });
+    let normals = layout
+        .normals
+        .then(|| match same_type(Role::Nx, Role::Ny, Role::Nz) {
+            Some((t, o)) => with_reader!(t, be, |R| decode_vec3::<R>(block, stride, o)),
+            None => (0..n)
+                .into_par_iter()
+                .with_min_len(CHUNK)
+                .map(|i| {
+                    let r = rec(i);
+                    Vec3::new(
+                        get(r, Role::Nx) as f32,
+                        get(r, Role::Ny) as f32,
+                        get(r, Role::Nz) as f32,
+                    )
+                })
+                .collect(),
+        });
     let colors = layout.colors.then(|| {
         (0..n)
             .into_par_iter()
@@ -1294,8 +1505,8 @@ fn binary_vertices_slow(
             match p.kind {
                 PropKind::Scalar(ty) => {
                     let v = cur.scalar(ty, el, i)?;
-                    if *role != Role::Skip {
-                        vals[*role as usize] = v;
+                    if let Some(slot) = vals.get_mut(*role as usize) {
+                        *slot = v;
                     }
                 }
                 PropKind::List { count, item } => {
@@ -1395,43 +1606,53 @@ fn binary_triangles_fast(
     let block = &cur.data[cur.pos..cur.pos + total];
     let be = cur.be;
     let nverts = faces.vertices;
-    let cs = count_ty.size();
-    let is = item_ty.size();
-    let decoded: Option<Vec<[u32; 3]>> = (0..n)
-        .into_par_iter()
-        .with_min_len(CHUNK)
-        .map(|i| {
-            let r = block.get(i * stride + off..(i + 1) * stride)?;
-            if read_int_at(r, count_ty, be)? != 3 {
-                return None;
-            }
-            let mut t = [0u32; 3];
-            for (k, slot) in t.iter_mut().enumerate() {
-                let v = read_int_at(r.get(cs + k * is..)?, item_ty, be)?;
-                if v < 0 || v as u64 >= nverts {
-                    return None;
-                }
-                *slot = v as u32;
-            }
-            Some(t)
-        })
-        .collect();
-    match decoded {
-        Some(tris) => {
-            if faces.triangles.is_empty() {
-                faces.triangles = tris;
-            } else {
-                faces.triangles.extend_from_slice(&tris);
-            }
-            cur.pos += total;
-            true
-        }
-        None => false,
+    let tris: Vec<[u32; 3]> = if count_ty == Scalar::U8 {
+        with_reader!(item_ty, be, |I| decode_triangles::<RU8, I>(
+            block, stride, off, nverts
+        ))
+    } else {
+        let cs = count_ty.size();
+        let is = item_ty.size();
+        (0..n)
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(|i| {
+                let decode = || {
+                    let r = block.get(i * stride + off..(i + 1) * stride)?;
+                    if read_int_at(r, count_ty, be)? != 3 {
+                        return None;
+                    }
+                    let mut t = [0u32; 3];
+                    for (k, slot) in t.iter_mut().enumerate() {
+                        let v = read_int_at(r.get(cs + k * is..)?, item_ty, be)?;
+                        if v < 0 || v as u64 >= nverts {
+                            return None;
+                        }
+                        *slot = v as u32;
+                    }
+                    Some(t)
+                };
+                decode().unwrap_or(NOT_FAST)
+            })
+            .collect()
+    };
+    if tris.len() != n || tris.par_iter().any(|t| *t == NOT_FAST) {
+        return false;
     }
+    if faces.triangles.is_empty() {
+        faces.triangles = tris;
+    } else {
+        faces.triangles.extend_from_slice(&tris);
+    }
+    cur.pos += total;
+    true
 }
 
 fn binary_skip(cur: &mut Cursor<'_>, el: &Element) -> PResult<()> {
-    let has_lists = el.props.iter().any(|p| matches!(p.kind, PropKind::List { .. }));
+    let has_lists = el
+        .props
+        .iter()
+        .any(|p| matches!(p.kind, PropKind::List { .. }));
     if !has_lists {
         let stride = fixed_stride(el, 0);
         let start = cur.pos;
@@ -1475,14 +1696,18 @@ mod tests {
              0 0 0\r\n1 0 0\r\n1 1 0\r\n0 1 0\r\n4 0 1 2 3\r\n6 0 1 3 2 -1 0\r\n",
         )
         .unwrap();
-        assert_eq!(p.mesh.triangles, vec![[0, 1, 2], [0, 2, 3], [0, 1, 3], [3, 1, 2]]);
+        assert_eq!(
+            p.mesh.triangles,
+            vec![[0, 1, 2], [0, 2, 3], [0, 1, 3], [3, 1, 2]]
+        );
         assert_eq!(p.format, Format::PlyAscii);
     }
 
     #[test]
     fn header_errors_name_lines() {
-        let e = parse_str("ply\nformat ascii 1.0\nelement vertex 1\nproperty float128 x\nend_header\n")
-            .unwrap_err();
+        let e =
+            parse_str("ply\nformat ascii 1.0\nelement vertex 1\nproperty float128 x\nend_header\n")
+                .unwrap_err();
         assert_eq!(e.at, Location::Line(4));
         assert!(matches!(e.kind, LoadErrorKind::Header(_)));
     }

@@ -35,7 +35,7 @@ pub(crate) fn size_rule_holds(bytes: &[u8]) -> bool {
 
 /// True when the text starts (after blanks) with the keyword `solid`.
 pub(crate) fn starts_with_solid(bytes: &[u8]) -> bool {
-    let t = bytes.trim_ascii_start();
+    let t = text::strip_bom(bytes).trim_ascii_start();
     t.len() >= 5
         && t[..5].eq_ignore_ascii_case(b"solid")
         && t.get(5).is_none_or(|&c| text::is_blank(c))
@@ -86,13 +86,22 @@ impl Welder {
         let next = self.positions.len() as u32;
         let positions = &mut self.positions;
         *self.map.entry(key).or_insert_with(|| {
-            positions.push(DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])));
+            positions.push(DVec3::new(
+                f64::from(p[0]),
+                f64::from(p[1]),
+                f64::from(p[2]),
+            ));
             next
         })
     }
 }
 
-fn finish(welder: Welder, triangles: Vec<[u32; 3]>, format: Format, warnings: Vec<String>) -> Parsed {
+fn finish(
+    welder: Welder,
+    triangles: Vec<[u32; 3]>,
+    format: Format,
+    warnings: Vec<String>,
+) -> Parsed {
     Parsed {
         mesh: Mesh {
             positions: welder.positions,
@@ -188,7 +197,7 @@ fn expect(toks: &mut Tokens<'_>, kw: &str, facet: u64) -> PResult<()> {
     }
 }
 
-fn coords(toks: &mut Tokens<'_>, what: &str, facet: u64) -> PResult<[f64; 3]> {
+fn coords(toks: &mut Tokens<'_>, what: &str, facet: u64) -> PResult<[f32; 3]> {
     let mut c = [0.0; 3];
     for slot in &mut c {
         let Some(t) = toks.next_token() else {
@@ -197,7 +206,7 @@ fn coords(toks: &mut Tokens<'_>, what: &str, facet: u64) -> PResult<[f64; 3]> {
                 LoadErrorKind::Truncated(format!("the file ends inside facet {facet}")),
             ));
         };
-        *slot = text::parse_f64(t).ok_or_else(|| {
+        *slot = text::parse_f32(t).ok_or_else(|| {
             fail(
                 Location::Line(toks.line()),
                 LoadErrorKind::Value(format!(
@@ -212,6 +221,7 @@ fn coords(toks: &mut Tokens<'_>, what: &str, facet: u64) -> PResult<[f64; 3]> {
 
 /// Parse an ascii STL (`solid` ... `endsolid`, possibly several solids).
 pub(crate) fn parse_ascii(bytes: &[u8]) -> PResult<Parsed> {
+    let bytes = text::strip_bom(bytes);
     let mut toks = Tokens::new(bytes, 1);
     let mut warnings = Vec::new();
     let mut welder = Welder::new(capped(u64::MAX, bytes.len(), 600));
@@ -224,7 +234,10 @@ pub(crate) fn parse_ascii(bytes: &[u8]) -> PResult<Parsed> {
         let line = toks.line();
         if tok.eq_ignore_ascii_case(b"solid") {
             if in_solid {
-                return Err(syntax(line, "`solid` inside a solid (missing `endsolid`)".into()));
+                return Err(syntax(
+                    line,
+                    "`solid` inside a solid (missing `endsolid`)".into(),
+                ));
             }
             in_solid = true;
             solids += 1;
@@ -249,7 +262,7 @@ pub(crate) fn parse_ascii(bytes: &[u8]) -> PResult<Parsed> {
                     Some(t) if t.eq_ignore_ascii_case(b"vertex") => {
                         let vline = toks.line();
                         let c = coords(&mut toks, "vertex", facet)?;
-                        let p = [c[0] as f32, c[1] as f32, c[2] as f32];
+                        let p = c;
                         if !p.iter().all(|v| v.is_finite()) {
                             return Err(fail(
                                 Location::Line(vline),
@@ -308,7 +321,10 @@ pub(crate) fn parse_ascii(bytes: &[u8]) -> PResult<Parsed> {
         }
     }
     if in_solid {
-        warnings.push(format!("no `endsolid` after facet {}", facet.saturating_sub(1)));
+        warnings.push(format!(
+            "no `endsolid` after facet {}",
+            facet.saturating_sub(1)
+        ));
     }
     if solids > 1 {
         warnings.push(format!("{solids} solids merged into one mesh"));
@@ -378,5 +394,8 @@ fn corners_of(mesh: &Mesh, t: &[u32; 3]) -> std::io::Result<[DVec3; 3]> {
 }
 
 fn face_normal(p: &[DVec3; 3]) -> Vec3 {
-    (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero().as_vec3()
+    (p[1] - p[0])
+        .cross(p[2] - p[0])
+        .normalize_or_zero()
+        .as_vec3()
 }

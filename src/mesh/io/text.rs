@@ -17,7 +17,9 @@ pub(crate) fn parse_f64(tok: &[u8]) -> Option<f64> {
     fast_f64(tok).or_else(|| std::str::from_utf8(tok).ok()?.parse::<f64>().ok())
 }
 
-fn fast_f64(tok: &[u8]) -> Option<f64> {
+/// Split a plain decimal number into sign, mantissa (at most 19 significant digits) and
+/// decimal exponent; `None` for anything else (left to `str::parse`).
+fn decompose(tok: &[u8]) -> Option<(bool, u64, i64)> {
     let (neg, rest) = match tok.first()? {
         b'-' => (true, &tok[1..]),
         b'+' => (false, &tok[1..]),
@@ -94,7 +96,15 @@ fn fast_f64(tok: &[u8]) -> Option<f64> {
         }
         exp += if eneg { -e } else { e };
     }
-    if i != rest.len() || mantissa > (1u64 << 53) {
+    if i != rest.len() {
+        return None;
+    }
+    Some((neg, mantissa, exp))
+}
+
+fn fast_f64(tok: &[u8]) -> Option<f64> {
+    let (neg, mantissa, exp) = decompose(tok)?;
+    if mantissa > (1u64 << 53) {
         return None;
     }
     let m = mantissa as f64;
@@ -108,6 +118,33 @@ fn fast_f64(tok: &[u8]) -> Option<f64> {
         return None;
     };
     Some(if neg { -v } else { v })
+}
+
+/// Exact powers of ten representable in an `f32`.
+const POW10_F32: [f32; 11] = [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10];
+
+/// Parse a decimal number straight to the nearest `f32` (no double rounding through `f64`);
+/// same fast path idea as [`parse_f64`] with the `f32` limits (mantissa below 2^24, exponent
+/// within ±10).
+pub(crate) fn parse_f32(tok: &[u8]) -> Option<f32> {
+    if let Some((neg, mantissa, exp)) = decompose(tok)
+        && mantissa <= (1u64 << 24)
+    {
+        let m = mantissa as f32;
+        let v = if mantissa == 0 {
+            Some(0.0)
+        } else if (0..=10).contains(&exp) {
+            Some(m * POW10_F32[exp as usize])
+        } else if (-10..0).contains(&exp) {
+            Some(m / POW10_F32[(-exp) as usize])
+        } else {
+            None
+        };
+        if let Some(v) = v {
+            return Some(if neg { -v } else { v });
+        }
+    }
+    std::str::from_utf8(tok).ok()?.parse::<f32>().ok()
 }
 
 /// Parse a decimal integer with optional sign; `None` on anything else or overflow.
@@ -142,6 +179,11 @@ pub(crate) fn is_blank(c: u8) -> bool {
     matches!(c, b' ' | b'\t' | b'\r' | b'\n' | 0x0b | 0x0c)
 }
 
+/// `data` without a leading UTF-8 byte order mark.
+pub(crate) fn strip_bom(data: &[u8]) -> &[u8] {
+    data.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(data)
+}
+
 /// Whether a sample of a file looks like text: no NUL bytes and almost no control codes.
 pub(crate) fn looks_textual(sample: &[u8]) -> bool {
     if sample.contains(&0) {
@@ -163,8 +205,10 @@ pub(crate) fn contains(hay: &[u8], needle: &[u8]) -> bool {
 pub(crate) struct Tokens<'a> {
     data: &'a [u8],
     pos: usize,
+    /// Line of the next unread byte.
+    cur_line: u64,
+    /// Line of the token last returned.
     line: u64,
-    tok_line: u64,
 }
 
 impl<'a> Tokens<'a> {
@@ -173,8 +217,8 @@ impl<'a> Tokens<'a> {
         Tokens {
             data,
             pos: 0,
+            cur_line: first_line,
             line: first_line,
-            tok_line: first_line,
         }
     }
 
@@ -185,7 +229,7 @@ impl<'a> Tokens<'a> {
                 break;
             }
             if c == b'\n' {
-                self.line += 1;
+                self.cur_line += 1;
             }
             self.pos += 1;
         }
@@ -196,8 +240,12 @@ impl<'a> Tokens<'a> {
             }
             self.pos += 1;
         }
-        self.tok_line = self.line;
-        (self.pos > start).then(|| &self.data[start..self.pos])
+        if self.pos == start {
+            // At the end: keep the line of the last token (where the data stopped).
+            return None;
+        }
+        self.line = self.cur_line;
+        Some(&self.data[start..self.pos])
     }
 
     /// Skip the rest of the current line (a name after a keyword, which may hold anything).
@@ -210,9 +258,9 @@ impl<'a> Tokens<'a> {
         }
     }
 
-    /// Line of the token last returned (or of the end of the data after `None`).
+    /// Line of the token last returned.
     pub(crate) fn line(&self) -> u64 {
-        self.tok_line
+        self.line
     }
 }
 
@@ -236,10 +284,32 @@ mod tests {
     #[test]
     fn floats_match_std() {
         let cases = [
-            "0", "-0", "1", "-1.5", "3.14159", "0.000123", "1e10", "1E-5", "-2.5e+3", ".5", "5.",
-            "123456789012345678", "0.1", "0.2", "0.3", "-0.040169", "74.009689", "1e22", "1e23",
-            "9007199254740993", "1.7976931348623157e308", "4.9e-324", "0.30000000000000004",
-            "12345678901234567890123", "+7", "00012.5000",
+            "0",
+            "-0",
+            "1",
+            "-1.5",
+            "3.14159",
+            "0.000123",
+            "1e10",
+            "1E-5",
+            "-2.5e+3",
+            ".5",
+            "5.",
+            "123456789012345678",
+            "0.1",
+            "0.2",
+            "0.3",
+            "-0.040169",
+            "74.009689",
+            "1e22",
+            "1e23",
+            "9007199254740993",
+            "1.7976931348623157e308",
+            "4.9e-324",
+            "0.30000000000000004",
+            "12345678901234567890123",
+            "+7",
+            "00012.5000",
         ];
         for c in cases {
             let want: f64 = c.parse().unwrap();
@@ -267,9 +337,40 @@ mod tests {
             let short = format!("{:.6}", v.clamp(-1e6, 1e6));
             for s in [format!("{v}"), format!("{v:e}"), short] {
                 let want: f64 = s.parse().unwrap();
-                assert_eq!(parse_f64(s.as_bytes()).map(f64::to_bits), Some(want.to_bits()));
+                assert_eq!(
+                    parse_f64(s.as_bytes()).map(f64::to_bits),
+                    Some(want.to_bits())
+                );
             }
         }
+    }
+
+    #[test]
+    fn f32_parse_matches_std() {
+        let mut x: u64 = 0x1234_5678_9abc_def1;
+        for _ in 0..20_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = f32::from_bits(x as u32);
+            if !v.is_finite() {
+                continue;
+            }
+            for s in [
+                format!("{v}"),
+                format!("{v:e}"),
+                format!("{:.4}", v.clamp(-1e5, 1e5)),
+            ] {
+                let want: f32 = s.parse().unwrap();
+                assert_eq!(
+                    parse_f32(s.as_bytes()).map(f32::to_bits),
+                    Some(want.to_bits()),
+                    "{s}"
+                );
+            }
+        }
+        assert_eq!(parse_f32(b"0.1"), Some(0.1f32));
+        assert!(parse_f32(b"x").is_none());
     }
 
     #[test]

@@ -1,16 +1,16 @@
-//! The finds-list page query the TUI scrolls with.
+//! The finds list: filters, sort orders and paged queries.
 //!
-//! It returns the same rows as `Archive::list_finds`, but in two steps so that a page deep in
-//! a 100k-find archive stays cheap: first the ids of the page (only the sort expression is
+//! A page is read in two steps so that a page deep in a 100k-find archive stays cheap: first the ids of the page (only the sort expression is
 //! evaluated for the skipped rows; sorting by inventory number walks the `inventory_no`
 //! index), then the summary columns (type, latest scan, state, warnings) for those ids only.
-//! Filters mean what they mean for `Archive::count_finds` (tested against it below).
+//! Filters mean the same for [`count`] and the pages (tested below).
 
 use std::collections::HashMap;
 
+use rusqlite::types::Value;
 use rusqlite::{Connection, params_from_iter};
 
-use crate::catalogue::{FindFilter, FindSort, FindState, FindSummary, SortKey};
+use super::records::{FindFilter, FindSort, FindState, FindSummary, SortKey};
 
 /// The SQL sort expression of a key (ties are broken by inventory number, then id).
 fn order_expr(key: SortKey) -> &'static str {
@@ -31,14 +31,14 @@ fn order_expr(key: SortKey) -> &'static str {
     }
 }
 
-const STATE_SQL: &str = "(CASE \
+pub(crate) const STATE_SQL: &str = "(CASE \
     WHEN (SELECT state FROM jobs j WHERE j.find_id = f.id ORDER BY j.id DESC LIMIT 1) = 'failed' \
       THEN 3 \
     WHEN EXISTS (SELECT 1 FROM measurements m WHERE m.find_id = f.id) THEN 2 \
     WHEN EXISTS (SELECT 1 FROM scans s WHERE s.find_id = f.id) THEN 1 \
     ELSE 0 END)";
 
-fn state_from_code(code: i64) -> FindState {
+pub(crate) fn state_from_code(code: i64) -> FindState {
     match code {
         1 => FindState::Imported,
         2 => FindState::Measured,
@@ -50,7 +50,7 @@ fn state_from_code(code: i64) -> FindState {
 /// SQL condition and bound arguments for a filter (the catalogue's semantics: substrings,
 /// case-insensitive, LIKE wildcards in user text taken literally, every word of `text` must
 /// occur in some descriptive field).
-fn filter_sql(filter: &FindFilter) -> (String, Vec<String>) {
+pub(crate) fn filter_sql(filter: &FindFilter) -> (String, Vec<String>) {
     fn like(s: &str) -> String {
         let escaped = s
             .trim()
@@ -100,6 +100,16 @@ fn filter_sql(filter: &FindFilter) -> (String, Vec<String>) {
     (conds.join(" AND "), args)
 }
 
+/// Number of finds matching `filter`.
+pub fn count(conn: &Connection, filter: &FindFilter) -> rusqlite::Result<u64> {
+    let (cond, args) = filter_sql(filter);
+    let sql = format!("SELECT count(*) FROM finds f WHERE {cond}");
+    let n: i64 = conn
+        .prepare_cached(&sql)?
+        .query_row(params_from_iter(args.iter()), |r| r.get(0))?;
+    Ok(n.max(0) as u64)
+}
+
 /// The SQL of the first step (the ids of one page), for tests of its query plan.
 pub(crate) fn page_ids_sql(filter: &FindFilter, sort: FindSort) -> (String, Vec<String>) {
     let (cond, args) = filter_sql(filter);
@@ -129,9 +139,10 @@ pub fn list_page(
     limit: u64,
 ) -> rusqlite::Result<Vec<FindSummary>> {
     let (sql, args) = page_ids_sql(filter, sort);
-    let clamp = |v: u64| i64::try_from(v).unwrap_or(i64::MAX).to_string();
+    let clamp = |v: u64| Value::Integer(i64::try_from(v).unwrap_or(i64::MAX));
     let bound = args
         .into_iter()
+        .map(Value::Text)
         .chain([clamp(limit), clamp(offset)])
         .collect::<Vec<_>>();
     let mut st = conn.prepare_cached(&sql)?;
@@ -171,6 +182,30 @@ pub fn list_page(
         .map(|row| row.map(|s| (s.id, s)))
         .collect::<rusqlite::Result<_>>()?;
     Ok(ids.iter().filter_map(|id| by_id.remove(id)).collect())
+}
+
+/// Like [`list_page`], for a list known to hold `count` rows: a window in the second half is
+/// read from the end in the reversed order (the order is total, ties are broken by the unique
+/// inventory number, so that is the same rows), because SQLite's cost grows with the offset.
+pub fn list_window(
+    conn: &Connection,
+    filter: &FindFilter,
+    sort: FindSort,
+    offset: u64,
+    limit: u64,
+    count: u64,
+) -> rusqlite::Result<Vec<FindSummary>> {
+    if offset <= count / 2 || offset >= count {
+        return list_page(conn, filter, sort, offset, limit);
+    }
+    let end = offset.saturating_add(limit).min(count);
+    let reversed = FindSort {
+        key: sort.key,
+        descending: !sort.descending,
+    };
+    let mut rows = list_page(conn, filter, reversed, count - end, end - offset)?;
+    rows.reverse();
+    Ok(rows)
 }
 
 #[cfg(test)]
@@ -238,6 +273,24 @@ mod tests {
     }
 
     #[test]
+    fn windows_from_the_end_are_the_same_rows() {
+        let (_d, a) = archive();
+        let c = a.connection();
+        for key in SortKey::ALL {
+            for descending in [false, true] {
+                let sort = FindSort { key, descending };
+                let all = list_page(c, &FindFilter::default(), sort, 0, 100).expect("all");
+                for (offset, limit) in [(0, 5), (14, 5), (16, 5), (20, 10), (25, 100), (29, 1)] {
+                    let w = list_window(c, &FindFilter::default(), sort, offset, limit, 30)
+                        .expect("window");
+                    let end = (offset + limit).min(30) as usize;
+                    assert_eq!(w, all[offset as usize..end], "{sort:?} {offset} {limit}");
+                }
+            }
+        }
+    }
+
+    #[test]
     fn filters_match_count_finds() {
         let (_d, a) = archive();
         let filters = [
@@ -270,7 +323,7 @@ mod tests {
             },
         ];
         for f in &filters {
-            let n = a.count_finds(f).expect("count");
+            let n = count(a.connection(), f).expect("count");
             let rows = list_page(a.connection(), f, FindSort::default(), 0, 1000).expect("page");
             assert_eq!(rows.len() as u64, n, "{f:?}");
         }
@@ -292,7 +345,7 @@ mod tests {
                 .prepare(&format!("EXPLAIN QUERY PLAN {sql}"))
                 .expect("explain");
             let plan: Vec<String> = st
-                .query_map(["10", "0"], |r| r.get::<_, String>(3))
+                .query_map([10, 0], |r| r.get::<_, String>(3))
                 .expect("plan")
                 .collect::<rusqlite::Result<_>>()
                 .expect("rows");

@@ -1,0 +1,225 @@
+//! End to end: the real binary in tmux on a fresh copy of the sample archive. Opens it (which
+//! builds the catalogue on first use), moves, searches, shows the help and quits, checking what
+//! the pane shows at each step.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn tmux_available() -> bool {
+    Command::new("tmux")
+        .arg("-V")
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false)
+}
+
+struct Session {
+    socket: String,
+    name: String,
+}
+
+impl Session {
+    fn tmux(&self) -> Command {
+        let mut c = Command::new("tmux");
+        c.args(["-L", &self.socket]);
+        c
+    }
+
+    fn capture(&self) -> String {
+        let out = self
+            .tmux()
+            .args(["capture-pane", "-p", "-t", &self.name])
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    }
+
+    fn keys(&self, keys: &[&str]) {
+        let status = self
+            .tmux()
+            .args(["send-keys", "-t", &self.name])
+            .args(keys)
+            .status()
+            .unwrap();
+        assert!(status.success());
+    }
+
+    fn literal(&self, text: &str) {
+        let status = self
+            .tmux()
+            .args(["send-keys", "-l", "-t", &self.name, text])
+            .status()
+            .unwrap();
+        assert!(status.success());
+    }
+
+    /// Wait until the pane satisfies `pred`; panic with the last screen after `secs`.
+    fn wait_for(&self, what: &str, secs: u64, pred: impl Fn(&str) -> bool) -> String {
+        let start = Instant::now();
+        loop {
+            let screen = self.capture();
+            if pred(&screen) {
+                return screen;
+            }
+            if start.elapsed() > Duration::from_secs(secs) {
+                panic!("timed out waiting for {what}; the pane shows:\n{screen}");
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    fn pane_dead(&self) -> Option<i32> {
+        let out = self
+            .tmux()
+            .args([
+                "list-panes",
+                "-t",
+                &self.name,
+                "-F",
+                "#{pane_dead} #{pane_dead_status}",
+            ])
+            .output()
+            .ok()?;
+        let s = String::from_utf8_lossy(&out.stdout);
+        let mut it = s.split_whitespace();
+        (it.next()? == "1").then(|| it.next().and_then(|c| c.parse().ok()).unwrap_or(-1))
+    }
+}
+
+impl Drop for Session {
+    fn drop(&mut self) {
+        let _ = self.tmux().arg("kill-server").status();
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).unwrap();
+        }
+    }
+}
+
+#[test]
+fn tui_in_tmux_open_search_help_quit() {
+    if !tmux_available() {
+        if std::env::var_os("CI").is_some() {
+            panic!("tmux is required for this test in CI (.ci/run installs it)");
+        }
+        eprintln!("NOTICE: tmux not installed; skipping the end-to-end TUI test");
+        return;
+    }
+    let sample = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("sample-archive");
+    let t = tempfile::tempdir().unwrap();
+    let arch = t.path().join("sample");
+    std::fs::create_dir_all(&arch).unwrap();
+    std::fs::copy(sample.join("manifest.csv"), arch.join("manifest.csv")).unwrap();
+    copy_dir(&sample.join("source"), &arch.join("source"));
+    let (requests, errors) = sherd::import::read_manifest(&arch.join("manifest.csv")).unwrap();
+    assert!(errors.is_empty(), "{errors:?}");
+    let mut invs: Vec<String> = requests.iter().map(|r| r.meta.inventory_no.clone()).collect();
+    invs.sort_by_key(|s| s.to_lowercase());
+    let whorl = requests
+        .iter()
+        .find(|r| {
+            r.meta
+                .object_type
+                .as_deref()
+                .is_some_and(|o| o.contains("whorl"))
+        })
+        .expect("the sample archive has a spindle whorl");
+
+    let s = Session {
+        socket: format!("sherd-e2e-{}", std::process::id()),
+        name: "e2e".into(),
+    };
+    let cmd = format!(
+        "{} open {}",
+        env!("CARGO_BIN_EXE_sherd"),
+        arch.to_str().unwrap()
+    );
+    let ok = s
+        .tmux()
+        .args(["new-session", "-d", "-s", &s.name, "-x", "80", "-y", "24"])
+        .arg(&cmd)
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let _ = s
+        .tmux()
+        .args(["set-option", "-t", &s.name, "remain-on-exit", "on"])
+        .status();
+
+    // first use: the catalogue is built, then the list shows every find
+    let screen = s.wait_for("the finds list", 120, |p| {
+        p.contains(&invs[0]) && p.contains(&format!("{} finds", invs.len()))
+    });
+    assert!(arch.join("catalogue.sqlite").is_file());
+    assert!(screen.contains("Finds"), "{screen}");
+    assert!(screen.contains("Detail"), "{screen}");
+    // the detail pane shows the first find's metadata and its scan
+    assert!(screen.contains("Scan"), "{screen}");
+    assert!(screen.contains("Units"), "{screen}");
+
+    // move down: the detail follows the cursor
+    s.keys(&["j"]);
+    s.wait_for("the second find's detail", 10, |p| {
+        p.lines()
+            .any(|l| l.contains(&format!("│{} ", invs[1])) || l.contains(&format!("│{}  ", invs[1])))
+    });
+
+    // search for the spindle whorl
+    s.keys(&["/"]);
+    s.literal("whorl");
+    s.wait_for("the search line", 10, |p| p.contains("whorl"));
+    s.keys(&["Enter"]);
+    let screen = s.wait_for("the filtered list", 10, |p| {
+        p.contains(&format!("1 of {}", invs.len()))
+    });
+    assert!(screen.contains(&whorl.meta.inventory_no), "{screen}");
+    for other in invs.iter().filter(|i| **i != whorl.meta.inventory_no) {
+        let shown = screen
+            .lines()
+            .skip(2)
+            .any(|l| l.starts_with('┃') && l.contains(&format!(" {other} ")));
+        assert!(!shown, "{other} should be filtered out:\n{screen}");
+    }
+
+    // help overlay, closed by any key
+    s.keys(&["?"]);
+    let screen = s.wait_for("the help overlay", 10, |p| p.contains("Help"));
+    assert!(screen.contains("quit"), "{screen}");
+    assert!(screen.contains("search"), "{screen}");
+    s.keys(&["Escape"]);
+    s.wait_for("the help to close", 10, |p| !p.contains("Help"));
+
+    // Esc clears the filter
+    s.keys(&["Escape"]);
+    s.wait_for("the full list again", 10, |p| {
+        p.contains(&format!("{} finds", invs.len())) && !p.contains(" of ")
+    });
+
+    // quit: the program ends with status 0 and leaves the alternate screen
+    s.keys(&["q"]);
+    let start = Instant::now();
+    let status = loop {
+        if let Some(code) = s.pane_dead() {
+            break code;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "sherd did not quit:\n{}",
+            s.capture()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert_eq!(status, 0, "{}", s.capture());
+    let screen = s.capture();
+    assert!(!screen.contains("┏ Finds"), "the terminal was not restored:\n{screen}");
+}
