@@ -27,7 +27,13 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             units,
             files,
             out,
-        } => import_cmd(&archive_dir, manifest.as_deref(), units.as_deref(), &files, out.json),
+        } => import_cmd(
+            &archive_dir,
+            manifest.as_deref(),
+            units.as_deref(),
+            &files,
+            out.json,
+        ),
         Command::List {
             filter,
             sort,
@@ -108,10 +114,7 @@ fn run_import(archive: &mut Archive, requests: &[ImportRequest], quiet: bool) ->
                 }
             }
             None if !quiet => {
-                eprintln!(
-                    "[{}/{}] {} {status}",
-                    p.done, p.total, p.item.inventory_no
-                );
+                eprintln!("[{}/{}] {} {status}", p.done, p.total, p.item.inventory_no);
             }
             None => {}
         }
@@ -149,7 +152,9 @@ fn import_cmd(
     for e in &report.row_errors {
         eprintln!(
             "{}:{}: {}",
-            manifest.map(|m| m.display().to_string()).unwrap_or_default(),
+            manifest
+                .map(|m| m.display().to_string())
+                .unwrap_or_default(),
             e.line,
             e.reason
         );
@@ -271,7 +276,11 @@ fn list(
             r.triangles.map_or("-".to_string(), |t| t.to_string()),
             r.state.as_str(),
             if r.warnings > 0 {
-                format!("  ({} warning{})", r.warnings, if r.warnings == 1 { "" } else { "s" })
+                format!(
+                    "  ({} warning{})",
+                    r.warnings,
+                    if r.warnings == 1 { "" } else { "s" }
+                )
             } else {
                 String::new()
             }
@@ -574,14 +583,16 @@ fn build_from_manifest(dir: &Path, manifest: &Path) -> Result<()> {
 }
 
 fn synth(dir: &Path, json: bool) -> Result<ExitCode> {
-    // wired once the synth module lands
-    let _ = dir;
-    bail!("sherd synth is not available in this build");
-    #[allow(unreachable_code)]
+    let summary = sherd::synth::write_sample_archive(dir)?;
     if json {
-        print_json(&json!({}))?;
+        print_json(&serde_json::to_value(&summary)?)?;
     } else {
-        eprintln!("wrote the sample archive's scans into {}", dir.display());
+        eprintln!(
+            "wrote {} finds ({:.1} MB of scans), their truth files and {}",
+            summary.finds.len(),
+            summary.total_scan_bytes as f64 / 1e6,
+            summary.manifest.display()
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -17,9 +17,9 @@ use serde::Serialize;
 use sha2::{Digest, Sha256};
 
 use crate::catalogue::{self, Archive, CatalogueError, FindMeta, NewScan, SCANS_DIR};
+use crate::mesh::Units;
 use crate::mesh::io::{self as meshio, LoadError, LoadOptions, Scan};
 use crate::mesh::stats::MeshStats;
-use crate::mesh::Units;
 
 /// The manifest columns sherd knows; any other column becomes a free attribute.
 pub const MANIFEST_COLUMNS: [&str; 9] = [
@@ -244,11 +244,9 @@ pub fn read_manifest(path: &Path) -> Result<(Vec<ImportRequest>, Vec<RowError>),
             let p = PathBuf::from(&s);
             if p.is_absolute() { p } else { base.join(p) }
         });
-        if let Some(scan) = &scan {
-            if !scan.is_file() {
-                errors.push(fail(format!("scan file {} does not exist", scan.display())));
-                continue;
-            }
+        if let Some(scan) = scan.as_ref().filter(|s| !s.is_file()) {
+            errors.push(fail(format!("scan file {} does not exist", scan.display())));
+            continue;
         }
         let attributes = headers
             .iter()
@@ -345,15 +343,14 @@ fn import_one(
         let mut new_scan = None;
         if let (Some(l), Some(path)) = (&loaded, &req.scan) {
             warnings.extend(scan_warnings(&l.scan, &l.stats));
-            if let Some((_, find_id, inv)) = archive.scan_by_sha256(&l.scan.sha256)? {
-                if inv != req.meta.inventory_no {
-                    return Err(ImportError::DuplicateOfOtherFind {
-                        path: path.clone(),
-                        sha256: l.scan.sha256.clone(),
-                        inventory_no: inv,
-                    });
-                }
-                let _ = find_id;
+            if let Some((_, _, inv)) = archive.scan_by_sha256(&l.scan.sha256)?
+                && inv != req.meta.inventory_no
+            {
+                return Err(ImportError::DuplicateOfOtherFind {
+                    path: path.clone(),
+                    sha256: l.scan.sha256.clone(),
+                    inventory_no: inv,
+                });
             }
             let file = store_original(archive.root(), path, &l.scan)?;
             new_scan = Some(new_scan_record(path, file, &l.scan, &l.stats, &warnings));
@@ -443,9 +440,7 @@ fn new_scan_record(
             .file_name()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default(),
-        original_path: fs::canonicalize(path)
-            .ok()
-            .map(|p| p.display().to_string()),
+        original_path: fs::canonicalize(path).ok().map(|p| p.display().to_string()),
         format: scan.format.as_str().to_string(),
         sha256: scan.sha256.clone(),
         bytes: scan.file_bytes,
@@ -581,13 +576,13 @@ fn copy_checked(src: &Path, dest: &Path, expect_sha: Option<&str>) -> Result<(),
     }
     out.sync_all().map_err(io(&tmp))?;
     drop(out);
-    if let Some(sha) = expect_sha {
-        if catalogue::hex(&hasher.finalize()) != sha {
-            let _ = fs::remove_file(&tmp);
-            return Err(ImportError::ChangedDuringImport {
-                path: src.to_path_buf(),
-            });
-        }
+    if let Some(sha) = expect_sha
+        && catalogue::hex(&hasher.finalize()) != sha
+    {
+        let _ = fs::remove_file(&tmp);
+        return Err(ImportError::ChangedDuringImport {
+            path: src.to_path_buf(),
+        });
     }
     fs::rename(&tmp, dest).map_err(io(dest))?;
     // originals are read-only in the archive

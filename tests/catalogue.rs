@@ -262,7 +262,10 @@ fn same_content_for_another_find_is_reported_and_not_linked() {
     assert!(matches!(report.items[0].outcome, Outcome::Created { .. }));
     match &report.items[1].outcome {
         Outcome::Failed { error } => {
-            assert!(error.contains("already imported as a scan of find x"), "{error}");
+            assert!(
+                error.contains("already imported as a scan of find x"),
+                "{error}"
+            );
             assert!(error.contains("y.ply"));
         }
         other => panic!("expected a duplicate failure, got {other:?}"),
@@ -326,7 +329,10 @@ fn list_filters_sort_and_paging() {
         key: SortKey::InventoryNo,
         descending: true,
     };
-    assert_eq!(a.list_finds(&all, desc, 0, 1).unwrap()[0].inventory_no, "F-029");
+    assert_eq!(
+        a.list_finds(&all, desc, 0, 1).unwrap()[0].inventory_no,
+        "F-029"
+    );
     let hill = FindFilter {
         site: Some("hill".into()),
         ..FindFilter::default()

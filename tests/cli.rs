@@ -176,14 +176,28 @@ fn init_import_list_show_roundtrip_with_archive_flag_and_env() {
     let a = arch.to_str().unwrap();
     let m = src.join("finds.csv");
     let v = ok_json(
-        &["--archive", a, "import", "--manifest", m.to_str().unwrap(), "--json"],
+        &[
+            "--archive",
+            a,
+            "import",
+            "--manifest",
+            m.to_str().unwrap(),
+            "--json",
+        ],
         t.path(),
     );
     assert_eq!(v["created"], 3);
     assert_eq!(v["failed"], 0);
     // again: unchanged
     let v = ok_json(
-        &["--archive", a, "import", "--manifest", m.to_str().unwrap(), "--json"],
+        &[
+            "--archive",
+            a,
+            "import",
+            "--manifest",
+            m.to_str().unwrap(),
+            "--json",
+        ],
         t.path(),
     );
     assert_eq!(v["unchanged"], 3);
@@ -207,12 +221,26 @@ fn init_import_list_show_roundtrip_with_archive_flag_and_env() {
     assert_eq!(v["finds"][0]["state"], "imported");
     assert_eq!(v["finds"][1]["state"], "no_scan");
 
-    let v = ok_json(&["--archive", a, "list", "--json", "-q", "handle"], t.path());
+    let v = ok_json(
+        &["--archive", a, "list", "--json", "-q", "handle"],
+        t.path(),
+    );
     assert_eq!(v["count"], 1);
-    let v = ok_json(&["--archive", a, "list", "--json", "--site", "ford"], t.path());
+    let v = ok_json(
+        &["--archive", a, "list", "--json", "--site", "ford"],
+        t.path(),
+    );
     assert_eq!(v["finds"][0]["inventory_no"], "HB-3");
     let v = ok_json(
-        &["--archive", a, "list", "--json", "--sort", "triangles", "--desc"],
+        &[
+            "--archive",
+            a,
+            "list",
+            "--json",
+            "--sort",
+            "triangles",
+            "--desc",
+        ],
         t.path(),
     );
     assert_eq!(v["finds"][0]["inventory_no"], "HB-1");

@@ -34,10 +34,16 @@ fn edge_report(mesh: &Mesh) -> (usize, usize) {
 fn assert_watertight(name: &str, mesh: &Mesh) {
     let (dup, unmatched) = edge_report(mesh);
     assert_eq!(dup, 0, "{name}: directed edges used twice");
-    assert_eq!(unmatched, 0, "{name}: edges without an oppositely oriented twin");
+    assert_eq!(
+        unmatched, 0,
+        "{name}: edges without an oppositely oriented twin"
+    );
     let mut used = vec![false; mesh.positions.len()];
     for t in &mesh.triangles {
-        assert!(t[0] != t[1] && t[1] != t[2] && t[0] != t[2], "{name}: degenerate index");
+        assert!(
+            t[0] != t[1] && t[1] != t[2] && t[0] != t[2],
+            "{name}: degenerate index"
+        );
         for &i in t {
             used[i as usize] = true;
         }
@@ -207,7 +213,10 @@ fn preview() {
             .truth
             .surface_area_mm2
             .map(|a| mesh_area(&ideal.mesh) / a - 1.0);
-        println!("{:10} ideal: volume rel err {ev:+.2e}, area rel err {ea:?}", f.inventory_no);
+        println!(
+            "{:10} ideal: volume rel err {ev:+.2e}, area rel err {ea:?}",
+            f.inventory_no
+        );
         println!(
             "{:10} {:14} tris {:7} verts {:7} {:?} vol {:.0} cap {:?} H {:.1} rim {:?}",
             f.inventory_no,
@@ -256,7 +265,8 @@ fn sample_archive_is_what_the_generator_writes() {
     let summary = synth::write_sample_archive(tmp.path()).unwrap();
     assert_eq!(summary.finds.len(), 12);
     let repo = archive_dir();
-    let hint = "sample-archive/ is stale: run `cargo test --release --test synth -- --ignored regenerate`";
+    let hint =
+        "sample-archive/ is stale: run `cargo test --release --test synth -- --ignored regenerate`";
     for sub in ["source", "truth"] {
         let fresh = files_under(&tmp.path().join(sub));
         let stored = files_under(&repo.join(sub));
@@ -309,10 +319,16 @@ fn archive_sizes_and_counts() {
             "{inv}: {faces} triangles"
         );
         assert_eq!(truth.inventory_no.as_deref(), Some(inv.as_str()));
-        assert_eq!(truth.scan_file.as_deref(), Some(format!("source/{inv}.ply").as_str()));
+        assert_eq!(
+            truth.scan_file.as_deref(),
+            Some(format!("source/{inv}.ply").as_str())
+        );
     }
     assert_eq!(n, 12);
-    assert!(total <= 25 * 1024 * 1024, "archive scans total {total} bytes");
+    assert!(
+        total <= 25 * 1024 * 1024,
+        "archive scans total {total} bytes"
+    );
 }
 
 #[test]
@@ -356,7 +372,16 @@ fn manifest_is_importable() {
         }
     }
     assert_eq!(empty_units, 1);
-    for t in ["beaker", "bowl", "jar", "cup", "carinated bowl", "plate", "sherd", "spindle whorl"] {
+    for t in [
+        "beaker",
+        "bowl",
+        "jar",
+        "cup",
+        "carinated bowl",
+        "plate",
+        "sherd",
+        "spindle whorl",
+    ] {
         assert!(types.iter().any(|x| x == t), "no {t}");
     }
     assert_eq!(types.iter().filter(|x| *x == "beaker").count(), 2);
@@ -381,10 +406,17 @@ fn exact_finds_are_watertight_with_the_truth_volume() {
         let genus_zero = !matches!(f.kind, SampleKind::Whorl(_))
             && !matches!(&f.kind, SampleKind::Vessel(v) if v.handle.is_some());
         let chi = euler_characteristic(&s.mesh);
-        assert_eq!(chi, if genus_zero { 2 } else { 0 }, "{name}: Euler characteristic");
+        assert_eq!(
+            chi,
+            if genus_zero { 2 } else { 0 },
+            "{name}: Euler characteristic"
+        );
         if let Some(a) = s.truth.surface_area_mm2 {
             let am = mesh_area(&s.mesh);
-            assert!((am - a).abs() / a < 0.01, "{name}: area mesh {am} truth {a}");
+            assert!(
+                (am - a).abs() / a < 0.01,
+                "{name}: area mesh {am} truth {a}"
+            );
         }
     }
 }
@@ -395,11 +427,18 @@ fn scanned_finds_keep_their_truth() {
         let s = f.generate().unwrap();
         let t = &s.truth;
         let name = f.inventory_no;
-        assert_eq!(t.holes.len() > 0, !t.watertight, "{name}");
+        assert_eq!(!t.holes.is_empty(), !t.watertight, "{name}");
         let (dup, unmatched) = edge_report(&s.mesh);
         assert_eq!(dup, 0, "{name}");
-        assert_eq!(unmatched > 0, !t.holes.is_empty(), "{name}: holes leave open edges");
-        assert!(t.noise_sigma_mm >= 0.02 && t.noise_sigma_mm <= 0.05, "{name}");
+        assert_eq!(
+            unmatched > 0,
+            !t.holes.is_empty(),
+            "{name}: holes leave open edges"
+        );
+        assert!(
+            t.noise_sigma_mm >= 0.02 && t.noise_sigma_mm <= 0.05,
+            "{name}"
+        );
         // The pose: back in the vessel frame the base is at z = 0 and the top at the height.
         let pose = &t.pose;
         let r = pose.rotation_matrix();
@@ -407,16 +446,31 @@ fn scanned_finds_keep_their_truth() {
         let axis = DVec3::from_array(t.axis_direction);
         assert!((axis - r * DVec3::Z).length() < 1e-5);
         assert!((DVec3::from_array(t.axis_point_mm) - pose.translation()).length() < 1e-5);
-        let local: Vec<DVec3> = s.mesh.positions.iter().map(|p| pose.to_vessel(*p)).collect();
+        let local: Vec<DVec3> = s
+            .mesh
+            .positions
+            .iter()
+            .map(|p| pose.to_vessel(*p))
+            .collect();
         let zmin = local.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
         let zmax = local.iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
         let tol = 6.0 * t.noise_sigma_mm + 0.01;
         if let Some(sh) = &t.sherd {
-            assert!((zmin - sh.preserved_z_range_mm[0]).abs() < tol, "{name}: zmin {zmin}");
-            assert!((zmax - sh.preserved_z_range_mm[1]).abs() < tol, "{name}: zmax {zmax}");
+            assert!(
+                (zmin - sh.preserved_z_range_mm[0]).abs() < tol,
+                "{name}: zmin {zmin}"
+            );
+            assert!(
+                (zmax - sh.preserved_z_range_mm[1]).abs() < tol,
+                "{name}: zmax {zmax}"
+            );
         } else {
             assert!(zmin.abs() < tol, "{name}: base at z = {zmin}");
-            assert!((zmax - t.height_mm).abs() < tol, "{name}: top {zmax} vs {}", t.height_mm);
+            assert!(
+                (zmax - t.height_mm).abs() < tol,
+                "{name}: top {zmax} vs {}",
+                t.height_mm
+            );
         }
         // The axis is on z: the mid-height ring is centred on it (no handle).
         let has_handle = t
@@ -498,7 +552,9 @@ fn cylinder_cup_has_exact_truth() {
             assert!((w.thickness_mm - 5.0).abs() < 1e-6, "{w:?}");
         }
     }
-    let area = pi * 50.0f64.powi(2) + 2.0 * pi * 50.0 * 100.0 + 2.0 * pi * 45.0 * 95.0
+    let area = pi * 50.0f64.powi(2)
+        + 2.0 * pi * 50.0 * 100.0
+        + 2.0 * pi * 45.0 * 95.0
         + pi * 45.0f64.powi(2)
         + pi * (50.0f64.powi(2) - 45.0f64.powi(2));
     assert!((t.surface_area_mm2.unwrap() - area).abs() < 1e-3);
@@ -527,7 +583,10 @@ fn noise_has_the_requested_sigma() {
 #[test]
 fn sherds_record_what_they_preserve() {
     let finds = synth::sample_finds();
-    let rim = finds.iter().find(|f| f.inventory_no == "KBS-G16-3").unwrap();
+    let rim = finds
+        .iter()
+        .find(|f| f.inventory_no == "KBS-G16-3")
+        .unwrap();
     let t = rim.generate().unwrap().truth;
     let sh = t.sherd.as_ref().unwrap();
     assert!(sh.has_rim);
@@ -535,11 +594,24 @@ fn sherds_record_what_they_preserve() {
     // 70° nominal, breaks wave by up to ±3° each.
     assert!((frac * 360.0 - 70.0).abs() <= 6.0 + 1e-9, "{frac}");
     assert!((frac * 360.0 - sh.preserved_angle_deg).abs() < 1e-4);
-    let body = finds.iter().find(|f| f.inventory_no == "KBS-G18-4").unwrap();
+    let body = finds
+        .iter()
+        .find(|f| f.inventory_no == "KBS-G18-4")
+        .unwrap();
     let t = body.generate().unwrap().truth;
     assert_eq!(t.rim_fraction, Some(0.0));
-    assert!(t.decorations.iter().any(|d| matches!(d, synth::Decoration::Dots { count, .. } if *count > 5)));
-    assert!(t.decorations.iter().filter(|d| matches!(d, synth::Decoration::Groove { .. })).count() == 2);
+    assert!(
+        t.decorations
+            .iter()
+            .any(|d| matches!(d, synth::Decoration::Dots { count, .. } if *count > 5))
+    );
+    assert!(
+        t.decorations
+            .iter()
+            .filter(|d| matches!(d, synth::Decoration::Groove { .. }))
+            .count()
+            == 2
+    );
 }
 
 #[test]
@@ -549,7 +621,10 @@ fn shapes_are_closed() {
         ("uv sphere", synth::uv_sphere(10.0, 32, 64)),
         ("torus", synth::torus(30.0, 8.0, 96, 48)),
         ("cylinder", synth::cylinder(10.0, 30.0, 64, 10, true)),
-        ("frustum", synth::cone_frustum(10.0, 4.0, 30.0, 64, 10, true)),
+        (
+            "frustum",
+            synth::cone_frustum(10.0, 4.0, 30.0, 64, 10, true),
+        ),
     ] {
         assert_watertight(name, &m);
         assert!(mesh_volume(&m) > 0.0, "{name}");
@@ -557,7 +632,33 @@ fn shapes_are_closed() {
     let (r, t) = synth::random_rigid_motion(3);
     let mut m = synth::icosphere(5.0, 2);
     synth::apply_rigid_motion(&mut m, r, t);
-    assert!(m.positions.iter().all(|p| ((*p - t).length() - 5.0).abs() < 1e-9));
+    assert!(
+        m.positions
+            .iter()
+            .all(|p| ((*p - t).length() - 5.0).abs() < 1e-9)
+    );
     synth::add_normal_noise(&mut m, 0.01, 4);
-    assert!(m.positions.iter().all(|p| ((*p - t).length() - 5.0).abs() < 0.08));
+    assert!(
+        m.positions
+            .iter()
+            .all(|p| ((*p - t).length() - 5.0).abs() < 0.08)
+    );
+}
+
+#[test]
+fn scans_load_with_the_right_unit_guess() {
+    use sherd::mesh::io::{LoadOptions, load};
+    let f = synth::sample_finds()
+        .into_iter()
+        .find(|f| f.units.is_none())
+        .unwrap();
+    let s = f.generate().unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("scan.ply");
+    std::fs::write(&path, s.ply_bytes(&[])).unwrap();
+    let scan = load(&path, &LoadOptions::default()).unwrap();
+    assert!(scan.units_guessed);
+    assert_eq!(scan.units, sherd::mesh::Units::Mm);
+    assert_eq!(scan.mesh.triangles, s.mesh.triangles);
+    assert_eq!(scan.mesh.positions, s.mesh.positions);
 }

@@ -123,7 +123,10 @@ fn tui_in_tmux_open_search_help_quit() {
     copy_dir(&sample.join("source"), &arch.join("source"));
     let (requests, errors) = sherd::import::read_manifest(&arch.join("manifest.csv")).unwrap();
     assert!(errors.is_empty(), "{errors:?}");
-    let mut invs: Vec<String> = requests.iter().map(|r| r.meta.inventory_no.clone()).collect();
+    let mut invs: Vec<String> = requests
+        .iter()
+        .map(|r| r.meta.inventory_no.clone())
+        .collect();
     invs.sort_by_key(|s| s.to_lowercase());
     let whorl = requests
         .iter()
@@ -170,8 +173,9 @@ fn tui_in_tmux_open_search_help_quit() {
     // move down: the detail follows the cursor
     s.keys(&["j"]);
     s.wait_for("the second find's detail", 10, |p| {
-        p.lines()
-            .any(|l| l.contains(&format!("│{} ", invs[1])) || l.contains(&format!("│{}  ", invs[1])))
+        p.lines().any(|l| {
+            l.contains(&format!("│{} ", invs[1])) || l.contains(&format!("│{}  ", invs[1]))
+        })
     });
 
     // search for the spindle whorl
@@ -193,11 +197,12 @@ fn tui_in_tmux_open_search_help_quit() {
 
     // help overlay, closed by any key
     s.keys(&["?"]);
-    let screen = s.wait_for("the help overlay", 10, |p| p.contains("Help"));
+    let screen = s.wait_for("the help overlay", 10, |p| p.contains("any key closes"));
+    assert!(screen.contains("Keys"), "{screen}");
     assert!(screen.contains("quit"), "{screen}");
     assert!(screen.contains("search"), "{screen}");
     s.keys(&["Escape"]);
-    s.wait_for("the help to close", 10, |p| !p.contains("Help"));
+    s.wait_for("the help to close", 10, |p| !p.contains("any key closes"));
 
     // Esc clears the filter
     s.keys(&["Escape"]);
@@ -221,5 +226,8 @@ fn tui_in_tmux_open_search_help_quit() {
     };
     assert_eq!(status, 0, "{}", s.capture());
     let screen = s.capture();
-    assert!(!screen.contains("┏ Finds"), "the terminal was not restored:\n{screen}");
+    assert!(
+        !screen.contains("┏ Finds"),
+        "the terminal was not restored:\n{screen}"
+    );
 }

@@ -56,7 +56,11 @@ impl Archive {
                 path: dir.to_path_buf(),
             });
         }
-        for sub in [dir.to_path_buf(), dir.join(SCANS_DIR), dir.join(FIGURES_DIR)] {
+        for sub in [
+            dir.to_path_buf(),
+            dir.join(SCANS_DIR),
+            dir.join(FIGURES_DIR),
+        ] {
             std::fs::create_dir_all(&sub).map_err(|source| CatalogueError::Io {
                 path: sub.clone(),
                 source,
@@ -79,7 +83,11 @@ impl Archive {
     /// For tests of schema upgrades; everything else uses [`Archive::open`].
     #[doc(hidden)]
     pub fn open_at_version(dir: &Path, version: u32) -> Result<Archive> {
-        for sub in [dir.to_path_buf(), dir.join(SCANS_DIR), dir.join(FIGURES_DIR)] {
+        for sub in [
+            dir.to_path_buf(),
+            dir.join(SCANS_DIR),
+            dir.join(FIGURES_DIR),
+        ] {
             std::fs::create_dir_all(&sub).map_err(|source| CatalogueError::Io {
                 path: sub.clone(),
                 source,

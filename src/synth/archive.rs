@@ -7,8 +7,8 @@ use serde::Serialize;
 use sha2::{Digest, Sha256};
 
 use super::spec::{
-    Asymmetry, BaseSpec, DotBand, DotPattern, Groove, HandleSpec, LipShape, ProfilePoint,
-    Realism, Resolution, SherdSpec, VesselSpec, WhorlSpec,
+    Asymmetry, BaseSpec, DotBand, DotPattern, Groove, HandleSpec, LipShape, ProfilePoint, Realism,
+    Resolution, SherdSpec, VesselSpec, WhorlSpec,
 };
 use super::{SynthError, Synthetic, write_file};
 
@@ -396,7 +396,7 @@ pub fn sample_finds() -> Vec<SampleFind> {
                 ],
                 dots: vec![],
                 handle: None,
-                resolution: res(1.8, 0.5),
+                resolution: res(1.95, 0.5),
                 realism: scan(0.03, 0, 0.003, 0.3, 20.0),
             }),
         },
@@ -413,7 +413,10 @@ pub fn sample_finds() -> Vec<SampleFind> {
             fabric: "fine, grog-tempered, reduced black, polished",
             find_date: "1987-07-02",
             seed: 1007,
-            kind: SampleKind::Vessel(beaker_dotted(res(1.9, 0.5), scan(0.025, 1, 0.004, 0.2, 65.0))),
+            kind: SampleKind::Vessel(beaker_dotted(
+                res(2.1, 0.55),
+                scan(0.025, 1, 0.004, 0.2, 65.0),
+            )),
         },
         SampleFind {
             inventory_no: "KBS-G5-1",
@@ -429,7 +432,10 @@ pub fn sample_finds() -> Vec<SampleFind> {
             fabric: "medium, sand-tempered, oxidised brown",
             find_date: "1987-06-20",
             seed: 1005,
-            kind: SampleKind::Vessel(conical_bowl(res(1.8, 0.5), scan(0.03, 2, 0.004, 0.3, 110.0))),
+            kind: SampleKind::Vessel(conical_bowl(
+                res(1.8, 0.5),
+                scan(0.03, 2, 0.004, 0.3, 110.0),
+            )),
         },
         SampleFind {
             inventory_no: "KBS-G9-3",
@@ -447,8 +453,8 @@ pub fn sample_finds() -> Vec<SampleFind> {
             kind: SampleKind::Vessel(VesselSpec {
                 outer: vec![
                     pp(0.0, 0.0),
-                    pp(30.0, 3.0),
-                    pp(55.0, 13.0),
+                    pp(28.0, 5.0),
+                    pp(52.0, 16.5),
                     pp(72.0, 32.0),
                     pp(78.0, 52.0),
                     pp(76.5, 66.0),
@@ -476,7 +482,7 @@ pub fn sample_finds() -> Vec<SampleFind> {
             fabric: "coarse, grog- and stone-tempered, oxidised reddish brown",
             find_date: "1988-06-03",
             seed: 1012,
-            kind: SampleKind::Vessel(jar(res(2.8, 0.6), scan(0.04, 2, 0.005, 0.5, 300.0))),
+            kind: SampleKind::Vessel(jar(res(3.0, 0.6), scan(0.04, 2, 0.005, 0.5, 300.0))),
         },
         SampleFind {
             inventory_no: "KBS-G12-2",
@@ -518,7 +524,7 @@ pub fn sample_finds() -> Vec<SampleFind> {
                     thickness_mm: 6.0,
                     width_mm: 15.0,
                 }),
-                resolution: res(1.15, 0.5),
+                resolution: res(1.25, 0.5),
                 realism: scan(0.025, 0, 0.003, 0.2, 40.0),
             }),
         },
@@ -559,7 +565,7 @@ pub fn sample_finds() -> Vec<SampleFind> {
                 }],
                 dots: vec![],
                 handle: None,
-                resolution: res(2.1, 0.5),
+                resolution: res(2.3, 0.5),
                 realism: scan(0.03, 0, 0.002, 0.3, 150.0),
             }),
         },
@@ -607,14 +613,14 @@ pub fn sample_finds() -> Vec<SampleFind> {
             find_date: "1990-05-09",
             seed: 1016,
             kind: SampleKind::Sherd(SherdSpec {
-                vessel: jar(res(0.7, 0.5), Realism::none()),
+                vessel: jar(res(0.8, 0.5), Realism::none()),
                 theta_start_deg: 35.0,
                 width_deg: 70.0,
                 z_min_mm: 150.0,
                 z_max_mm: 260.0,
                 r_min_mm: 0.0,
                 break_amplitude_deg: 3.0,
-                resolution: res(0.7, 0.5),
+                resolution: res(0.8, 0.5),
                 realism: scan(0.03, 0, 0.0, 0.0, 0.0),
             }),
         },
@@ -691,7 +697,7 @@ pub fn sample_finds() -> Vec<SampleFind> {
                 line_width_mm: 0.9,
                 line_depth_mm: 0.4,
                 groove_fraction: Some(0.35),
-                resolution: res(0.45, 0.22),
+                resolution: res(0.5, 0.25),
                 realism: scan(0.02, 0, 0.002, 0.05, 30.0),
             }),
         },

@@ -1,13 +1,12 @@
 //! Building complete synthetic finds: mesh + truth for vessels, sherds and spindle whorls.
 
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 
 use glam::{DMat3, DVec2, DVec3};
 
 use super::decor::{self, Dot, RadialLines};
 use super::geom2::{
-    is_simple_polygon, revolved_area, revolved_volume, signed_area,
-    swept_volume_variable_angle,
+    is_simple_polygon, revolved_area, revolved_volume, signed_area, swept_volume_variable_angle,
 };
 use super::realism::{self, HoleTruth};
 use super::revolve::{revolve, sweep_piece};
@@ -28,13 +27,8 @@ fn finish(
 ) -> (DMat3, DVec3, Vec<HoleTruth>) {
     realism::apply_asymmetry(mesh, &realism.asymmetry, height);
     realism::add_normal_noise(mesh, realism.noise_sigma_mm, seed);
-    let mut holes = realism::punch_holes(
-        mesh,
-        realism.holes,
-        realism.hole_radius_mm,
-        seed,
-        &|_| true,
-    );
+    let mut holes =
+        realism::punch_holes(mesh, realism.holes, realism.hole_radius_mm, seed, &|_| true);
     realism::compact(mesh);
     let (rot, t) = if realism.random_pose {
         realism::random_rigid_motion_within(seed, realism.max_offset_mm)
@@ -90,8 +84,8 @@ fn dot_decoration(band: &super::spec::DotBand, dots: &[Dot]) -> Decoration {
 pub fn vessel(spec: &VesselSpec, seed: u64) -> Result<Synthetic, SynthError> {
     let res = &spec.resolution;
     let geo = section::build_vessel(spec, res)?;
-    let metrics = truth::vessel_metrics(&geo, &spec.base, &spec.lip);
-    let (counts, plan) = decor::plan_rings(&geo.section, spec.handle.as_ref(), res.edge_mm)?;
+    let metrics = truth::vessel_metrics(&geo, spec);
+    let (counts, plan) = decor::plan_rings(&geo.section, spec.handle.as_ref())?;
     let skip = |i: usize, j: usize| {
         plan.is_some_and(|p| p.upper.contains(i, j, p.count) || p.lower.contains(i, j, p.count))
     };
@@ -219,7 +213,7 @@ pub fn sherd(spec: &SherdSpec, seed: u64) -> Result<Synthetic, SynthError> {
         ));
     }
     let geo = section::build_vessel(&spec.vessel, res)?;
-    let metrics = truth::vessel_metrics(&geo, &spec.vessel.base, &spec.vessel.lip);
+    let metrics = truth::vessel_metrics(&geo, &spec.vessel);
     let sec = &geo.section;
     let mut poly: Vec<Sv> = (0..sec.pts.len())
         .map(|k| Sv {
@@ -272,7 +266,7 @@ pub fn sherd(spec: &SherdSpec, seed: u64) -> Result<Synthetic, SynthError> {
     };
 
     // Wavy radial breaks.
-    let mut rng = Rng::stream(seed, 0x6272_6b);
+    let mut rng = Rng::stream(seed, 0x0062_726b);
     let wa = break_wave(&mut rng);
     let wb = break_wave(&mut rng);
     let amp = spec.break_amplitude_deg.to_radians();
@@ -430,7 +424,7 @@ pub fn spindle_whorl(spec: &WhorlSpec, seed: u64) -> Result<Synthetic, SynthErro
             volume_mm3: round6(lines_volume),
         });
     }
-    let t = Truth {
+    let mut t = Truth {
         schema: truth::TRUTH_SCHEMA.into(),
         inventory_no: None,
         object_type: None,
@@ -445,6 +439,7 @@ pub fn spindle_whorl(spec: &WhorlSpec, seed: u64) -> Result<Synthetic, SynthErro
         height_mm: round6(geo.height),
         max_diameter_mm: round6(2.0 * geo.max_radius),
         max_diameter_z_mm: round6(geo.z_max_radius),
+        max_diameter_at_corner: false,
         rim_diameter_mm: None,
         rim_inner_diameter_mm: None,
         lip_shape: None,
@@ -479,9 +474,7 @@ pub fn spindle_whorl(spec: &WhorlSpec, seed: u64) -> Result<Synthetic, SynthErro
         inner_profile_mm: pairs(&hole),
         section_mm: pairs(&sec.pts),
     };
-    let mut t = t;
     let (rot, tr, holes) = finish(&mut mesh, &spec.realism, geo.height, seed);
     stamp(&mut t, &mesh, &spec.realism, rot, tr, holes);
-    let _ = PI;
     Ok(Synthetic { mesh, truth: t })
 }

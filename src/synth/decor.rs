@@ -39,8 +39,7 @@ impl Dot {
 
 /// The dot centres of a band (in spec order).
 pub fn dot_centres(geo: &VesselGeometry, band: &DotBand) -> Result<Vec<Dot>, SynthError> {
-    if band.dot_radius_mm <= 0.0 || band.depth_mm <= 0.0 || band.depth_mm >= band.dot_radius_mm
-    {
+    if band.dot_radius_mm <= 0.0 || band.depth_mm <= 0.0 || band.depth_mm >= band.dot_radius_mm {
         return Err(SynthError::InvalidSpec(
             "dots need 0 < depth < radius".into(),
         ));
@@ -196,7 +195,9 @@ impl RadialLines {
     /// First-order removed volume: the cut's cross-section (depth · width / 2) integrated
     /// along each line's slant length, with the taper.
     pub fn volume(&self, sec: &Section) -> f64 {
-        self.along_lines(sec, |len, taper| len * 0.5 * self.depth * taper * self.width)
+        self.along_lines(sec, |len, taper| {
+            len * 0.5 * self.depth * taper * self.width
+        })
     }
 
     /// First-order added area: the excess arc length of the cut's cross-section over its
@@ -271,7 +272,6 @@ pub struct HandlePlan {
 pub fn plan_rings(
     sec: &Section,
     handle: Option<&HandleSpec>,
-    edge_mm: f64,
 ) -> Result<(Vec<usize>, Option<HandlePlan>), SynthError> {
     let mut counts: Vec<usize> = sec
         .pts
@@ -298,15 +298,21 @@ pub fn plan_rings(
     let (Some(ku), Some(kl)) = (nearest(h.z_upper_mm), nearest(h.z_lower_mm)) else {
         return Err(bad("no outer wall at the attachment heights"));
     };
-    if ku <= kl {
-        return Err(bad("the upper attachment must be above the lower one"));
+    let last = sec.pts.len() - 1;
+    if ku <= kl || kl == 0 || ku >= last {
+        return Err(bad(
+            "the upper attachment must be above the lower one, both on the wall",
+        ));
     }
     let spacing = (sec.pts[ku + 1] - sec.pts[ku - 1]).length() * 0.5;
-    let m = ((0.5 * h.thickness_mm / spacing).round() as usize).max(1);
+    let m = ((0.5 * h.thickness_mm / spacing.max(1e-6)).round() as usize).max(1);
     let lo = kl.saturating_sub(m + 2);
-    let hi = (ku + m + 2).min(sec.pts.len() - 1);
-    if (lo..=hi).any(|k| sec.parts[k] != Part::OuterWall) {
+    let hi = (ku + m + 2).min(last);
+    if kl < m + 2 || ku + m + 2 > last || (lo..=hi).any(|k| sec.parts[k] != Part::OuterWall) {
         return Err(bad("the attachments are too close to the base or the lip"));
+    }
+    if ku - kl <= 2 * m + 1 {
+        return Err(bad("the two attachments overlap"));
     }
     let count = counts[lo..=hi].iter().copied().max().unwrap_or(6);
     for c in &mut counts[lo..=hi] {
@@ -315,10 +321,8 @@ pub fn plan_rings(
     let r = 0.5 * (sec.pts[ku].x + sec.pts[kl].x);
     let arc = TAU * r / count as f64;
     let q = ((0.5 * h.width_mm / arc).round() as i64).max(1);
-    let j_centre = ((h.angle_deg.to_radians().rem_euclid(TAU) / TAU) * count as f64).round()
-        as i64
+    let j_centre = ((h.angle_deg.to_radians().rem_euclid(TAU) / TAU) * count as f64).round() as i64
         % count as i64;
-    let _ = edge_mm;
     Ok((
         counts,
         Some(HandlePlan {

@@ -319,7 +319,10 @@ pub fn clip_half_plane(poly: &[DVec2], n: DVec2, c: f64) -> Vec<DVec2> {
     // Drop consecutive duplicates created by vertices exactly on the line.
     let mut dedup: Vec<DVec2> = Vec::with_capacity(out.len());
     for p in out {
-        if dedup.last().is_none_or(|q: &DVec2| (*q - p).length() > 1e-9) {
+        if dedup
+            .last()
+            .is_none_or(|q: &DVec2| (*q - p).length() > 1e-9)
+        {
             dedup.push(p);
         }
     }
@@ -698,13 +701,17 @@ mod tests {
             .map(|t| 0.5 * (pts[t[1]] - pts[t[0]]).perp_dot(pts[t[2]] - pts[t[0]]))
             .sum();
         assert!((area - signed_area(&poly)).abs() < 1e-9);
-        assert!(tris.iter().all(|t| {
-            (pts[t[1]] - pts[t[0]]).perp_dot(pts[t[2]] - pts[t[0]]) > 0.0
-        }));
+        assert!(
+            tris.iter()
+                .all(|t| { (pts[t[1]] - pts[t[0]]).perp_dot(pts[t[2]] - pts[t[0]]) > 0.0 })
+        );
         // Every boundary edge is still used, in boundary direction.
         for k in 0..n {
             let (a, b) = (k, (k + 1) % n);
-            assert!(tris.iter().any(|t| (0..3).any(|e| t[e] == a && t[(e + 1) % 3] == b)));
+            assert!(
+                tris.iter()
+                    .any(|t| (0..3).any(|e| t[e] == a && t[(e + 1) % 3] == b))
+            );
         }
     }
 

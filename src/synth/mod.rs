@@ -47,10 +47,10 @@ pub use revolve::{RingMesh, revolve, sweep_piece};
 pub use section::Part;
 pub use shapes::{cone_frustum, cylinder, icosphere, torus, uv_sphere};
 pub use spec::{
-    Asymmetry, BaseSpec, DotBand, DotPattern, Groove, HandleSpec, LipShape, ProfilePoint,
-    Realism, Resolution, SherdSpec, VesselSpec, WhorlSpec,
+    Asymmetry, BaseSpec, DotBand, DotPattern, Groove, HandleSpec, LipShape, ProfilePoint, Realism,
+    Resolution, SherdSpec, VesselSpec, WhorlSpec,
 };
-pub use truth::{Decoration, Pose, SherdTruth, ThicknessSample, TRUTH_SCHEMA, Truth};
+pub use truth::{Decoration, Pose, SherdTruth, TRUTH_SCHEMA, ThicknessSample, Truth};
 
 use crate::mesh::Mesh;
 

@@ -172,7 +172,7 @@ pub fn compact(mesh: &mut Mesh) -> Vec<u32> {
 
 /// A uniformly distributed random rotation (Shoemake's method), deterministic in `seed`.
 pub fn random_rotation(seed: u64) -> DMat3 {
-    let mut rng = Rng::stream(seed, 0x726f_74);
+    let mut rng = Rng::stream(seed, 0x0072_6f74);
     let (u1, u2, u3) = (rng.uniform(), rng.uniform(), rng.uniform());
     let a = (1.0 - u1).sqrt();
     let b = u1.sqrt();

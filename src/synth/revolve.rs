@@ -182,7 +182,10 @@ pub fn sweep_piece(
         .map(|k| rm.ring_start[k] + rm.ring_count[k] - 1)
         .collect();
     for p in &cap_pts[m..] {
-        for (list, theta) in [(&mut start_v, theta_a_fn(p.y)), (&mut end_v, theta_b_fn(p.y))] {
+        for (list, theta) in [
+            (&mut start_v, theta_a_fn(p.y)),
+            (&mut end_v, theta_b_fn(p.y)),
+        ] {
             list.push(positions.len() as u32);
             positions.push(ring_point(*p, theta));
             rm.vsec.push(u32::MAX);

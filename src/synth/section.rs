@@ -82,16 +82,12 @@ pub struct Section {
     pub normals: Vec<DVec2>,
     /// Target spacing around the axis at each vertex (mm).
     pub h_ang: Vec<f64>,
-    /// Closed polygon (whorl) or axis-to-axis polyline (vessel).
+    /// Closed polygon (whorl, sherd piece) or axis-to-axis polyline (vessel).
+    #[allow(dead_code)]
     pub closed: bool,
 }
 
 impl Section {
-    /// The closed polygon of the solid's section (a vessel's polyline closed along the axis).
-    pub fn polygon(&self) -> &[DVec2] {
-        &self.pts
-    }
-
     fn outward_normals(pts: &[DVec2], closed: bool) -> Vec<DVec2> {
         let n = pts.len();
         (0..n)
@@ -146,8 +142,6 @@ pub struct Landmarks {
     pub lip_top: usize,
     /// The first point of the inner wall (where the lip ends).
     pub inner_start: usize,
-    /// The junction of the inner wall and the floor (none for a round bottom).
-    pub floor_junction: Option<usize>,
 }
 
 /// A vessel's section with what the truth and the decoration need.
@@ -158,10 +152,6 @@ pub struct VesselGeometry {
     /// The undisplaced outer wall, dense, and its arc lengths.
     pub outer_dense: Vec<DVec2>,
     pub outer_s: Vec<f64>,
-    /// Height of the lip top above the base plane.
-    pub height: f64,
-    /// Height of the inner floor (0 for a round bottom: see `base_thickness`).
-    pub z_floor: f64,
     pub base_thickness: f64,
     /// Outer-wall arc length of each groove centre (in spec order).
     pub groove_s: Vec<f64>,
@@ -171,22 +161,6 @@ impl VesselGeometry {
     /// Outer-wall arc length at the first crossing of height `z` from the base.
     pub fn s_at_z(&self, z: f64) -> Option<f64> {
         s_at_z(&self.outer_dense, &self.outer_s, z)
-    }
-
-    /// Outer-wall point and inward normal at outer arc length `s`.
-    pub fn outer_at_s(&self, s: f64) -> (DVec2, DVec2) {
-        let k = self
-            .outer_s
-            .partition_point(|&x| x < s)
-            .clamp(1, self.outer_s.len() - 1);
-        let (a, b) = (self.outer_dense[k - 1], self.outer_dense[k]);
-        let span = self.outer_s[k] - self.outer_s[k - 1];
-        let t = if span > 0.0 {
-            ((s - self.outer_s[k - 1]) / span).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        (a + (b - a) * t, perp_ccw((b - a).normalize_or_zero()))
     }
 }
 
@@ -305,7 +279,10 @@ pub fn build_vessel(spec: &VesselSpec, res: &Resolution) -> Result<VesselGeometr
             return Err(invalid("two consecutive outer profile points coincide"));
         }
     }
-    if ctrl.iter().any(|p| p.x < 0.0 || !p.x.is_finite() || !p.y.is_finite()) {
+    if ctrl
+        .iter()
+        .any(|p| p.x < 0.0 || !p.x.is_finite() || !p.y.is_finite())
+    {
         return Err(invalid("outer profile points need finite r ≥ 0"));
     }
     let round = matches!(spec.base, BaseSpec::Round);
@@ -489,7 +466,12 @@ pub fn build_vessel(spec: &VesselSpec, res: &Resolution) -> Result<VesselGeometr
     let mut foot_inner_dense = None;
     match spec.base {
         BaseSpec::Flat { .. } => {
-            d.push_line(DVec2::ZERO, DVec2::new(outer[0].x, 0.0), Part::Underside, true);
+            d.push_line(
+                DVec2::ZERO,
+                DVec2::new(outer[0].x, 0.0),
+                Part::Underside,
+                true,
+            );
         }
         BaseSpec::RingFoot {
             inner_radius_mm,
@@ -533,14 +515,18 @@ pub fn build_vessel(spec: &VesselSpec, res: &Resolution) -> Result<VesselGeometr
         let forced = i == 0 || i + 1 == inner.len();
         d.push(*p, Part::InnerWall, forced, f64::NAN);
     }
-    let floor_junction_dense = (!round).then_some(d.len() - 1);
     if !round {
         // The floor from the junction (already pushed as the inner wall's end) to the axis.
         let j = inner[0];
         let axis = DVec2::new(0.0, z_floor);
         let m = (((axis - j).length() / STEP).ceil() as usize).max(1);
         for i in 1..m {
-            d.push(j + (axis - j) * (i as f64 / m as f64), Part::Floor, false, f64::NAN);
+            d.push(
+                j + (axis - j) * (i as f64 / m as f64),
+                Part::Floor,
+                false,
+                f64::NAN,
+            );
         }
         d.push(axis, Part::Floor, true, f64::NAN);
     }
@@ -554,10 +540,10 @@ pub fn build_vessel(spec: &VesselSpec, res: &Resolution) -> Result<VesselGeometr
     let outer_range = |z0: f64, z1: f64| -> Option<(f64, f64)> {
         let mut lo = f64::INFINITY;
         let mut hi = f64::NEG_INFINITY;
-        for k in 0..d.len() {
-            if d.part[k] == Part::OuterWall && d.pts[k].y >= z0 && d.pts[k].y <= z1 {
-                lo = lo.min(sec_s[k]);
-                hi = hi.max(sec_s[k]);
+        for ((part, p), s) in d.part.iter().zip(&d.pts).zip(&sec_s) {
+            if *part == Part::OuterWall && (z0..=z1).contains(&p.y) {
+                lo = lo.min(*s);
+                hi = hi.max(*s);
             }
         }
         (lo <= hi).then_some((lo, hi))
@@ -570,7 +556,7 @@ pub fn build_vessel(spec: &VesselSpec, res: &Resolution) -> Result<VesselGeometr
             s_hi: c + 0.5 * g.width_mm,
             h_prof: Some((g.width_mm / 6.0).min(res.edge_mm)),
             h_ang: None,
-            transition: 1.0 + 2.0 * res.edge_mm,
+            transition: 1.0 + res.edge_mm,
         });
     }
     for band in &spec.dots {
@@ -606,17 +592,13 @@ pub fn build_vessel(spec: &VesselSpec, res: &Resolution) -> Result<VesselGeometr
         outer_end: map[outer_end_dense],
         lip_top: map[lip_top_dense],
         inner_start: map[inner_start_dense],
-        floor_junction: floor_junction_dense.map(|k| map[k]),
     };
     check_section(&section)?;
-    let height = section.pts[landmarks.lip_top].y;
     Ok(VesselGeometry {
         section,
         landmarks,
         outer_dense: outer_plain,
         outer_s,
-        height,
-        z_floor,
         base_thickness,
         groove_s,
     })
@@ -673,7 +655,12 @@ fn resample(
     }
     // Chord tolerance: spacing ≤ sqrt(8·tol/κ), κ from the turning angle, windowed min.
     let mut h_curv = vec![f64::INFINITY; n];
-    for k in 1..n.saturating_sub(1) {
+    for (k, hc) in h_curv
+        .iter_mut()
+        .enumerate()
+        .take(n.saturating_sub(1))
+        .skip(1)
+    {
         if d.forced[k] {
             continue;
         }
@@ -687,7 +674,7 @@ fn resample(
         let turn = a.perp_dot(b).atan2(a.dot(b)).abs();
         let kappa = turn / (0.5 * (la + lb));
         if kappa > 1e-9 {
-            h_curv[k] = (8.0 * res.chord_tolerance_mm / kappa).sqrt();
+            *hc = (8.0 * res.chord_tolerance_mm / kappa).sqrt();
         }
     }
     let w = (1.0 / STEP) as usize;
@@ -695,7 +682,10 @@ fn resample(
     for k in 0..n {
         let lo = k.saturating_sub(w);
         let hi = (k + w).min(n - 1);
-        let hc = h_curv[lo..=hi].iter().copied().fold(f64::INFINITY, f64::min);
+        let hc = h_curv[lo..=hi]
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
         h_eff[k] = h_prof[k].min(hc).max(0.02);
     }
 
@@ -753,8 +743,9 @@ fn resample(
             let ha = h_ang[i0] + (h_ang[i1] - h_ang[i0]) * t;
             push(&mut out, p, piece_part, so, ha);
         }
-        for k in a + 1..b.min(n) {
-            map[k] = out.len() - 1;
+        let last = out.len() - 1;
+        for m in map.iter_mut().take(b.min(n)).skip(a + 1) {
+            *m = last;
         }
     }
     if !closed {
@@ -816,7 +807,7 @@ fn filleted_polygon(corners: &[(DVec2, f64)]) -> Result<Vec<(DVec2, bool)>, Synt
         let v = (c - p).normalize_or_zero();
         let cosang = u.dot(v).clamp(-1.0, 1.0);
         let half = 0.5 * cosang.acos();
-        if half < 1e-3 || half > 0.5 * PI - 1e-3 {
+        if !(1e-3..=0.5 * PI - 1e-3).contains(&half) {
             pieces.push(vec![p]);
             continue;
         }
@@ -870,7 +861,9 @@ pub fn build_whorl(spec: &WhorlSpec) -> Result<WhorlGeometry, SynthError> {
     let rh = 0.5 * spec.hole_diameter_mm;
     let h = spec.height_mm;
     if !(rh > 0.5 && big_r > rh + 6.0 && h > 4.0) {
-        return Err(invalid("spindle whorl: need hole > 1 mm, body wider than the hole + 12 mm"));
+        return Err(invalid(
+            "spindle whorl: need hole > 1 mm, body wider than the hole + 12 mm",
+        ));
     }
     let zc = spec.carination_fraction.clamp(0.2, 0.8) * h;
     let chamfer = 0.8;

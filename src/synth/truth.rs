@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::geom2::{perp_ccw, ray_polyline, revolved_area, revolved_volume};
 use super::realism::HoleTruth;
 use super::section::{Part, VesselGeometry};
-use super::spec::{Asymmetry, BaseSpec, DotPattern, LipShape};
+use super::spec::{Asymmetry, BaseSpec, DotPattern, LipShape, VesselSpec};
 
 /// Version tag of the truth format.
 pub const TRUTH_SCHEMA: &str = "sherd-synth-truth/1";
@@ -60,6 +60,9 @@ pub struct ThicknessSample {
     /// Arc length along the outer wall from its start (base edge or axis).
     pub s_outer_mm: f64,
     pub thickness_mm: f64,
+    /// The point lies on an incised groove (the local normal is tilted by the groove).
+    #[serde(default)]
+    pub on_groove: bool,
 }
 
 /// One decoration element.
@@ -156,6 +159,9 @@ pub struct Truth {
     pub height_mm: f64,
     pub max_diameter_mm: f64,
     pub max_diameter_z_mm: f64,
+    /// The widest point is a corner of the profile (a carination), not a vertical tangent.
+    #[serde(default)]
+    pub max_diameter_at_corner: bool,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rim_diameter_mm: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -245,6 +251,7 @@ pub struct VesselMetrics {
     pub rim_inner_diameter: f64,
     pub max_diameter: f64,
     pub max_diameter_z: f64,
+    pub max_at_corner: bool,
     pub neck: Option<(f64, f64)>,
     pub base_type: String,
     pub base_diameter: f64,
@@ -263,8 +270,10 @@ pub struct VesselMetrics {
     pub lip_shape: String,
 }
 
-/// Wall thickness along the exterior normal at height `z` (first outer-wall crossing).
-fn thickness_at(geo: &VesselGeometry, inner: &[DVec2], z: f64) -> Option<ThicknessSample> {
+/// Wall thickness along the exterior normal at height `z` (first outer-wall crossing from
+/// the base): the distance to the nearest other part of the section boundary along the inward
+/// normal (at a vertex, the bisector of its two segments' normals).
+fn thickness_at(geo: &VesselGeometry, z: f64) -> Option<ThicknessSample> {
     let sec = &geo.section;
     for k in 1..sec.pts.len() {
         if sec.parts[k] != Part::OuterWall || sec.parts[k - 1] != Part::OuterWall {
@@ -274,14 +283,34 @@ fn thickness_at(geo: &VesselGeometry, inner: &[DVec2], z: f64) -> Option<Thickne
         if (a.y - z) * (b.y - z) <= 0.0 && a.y != b.y {
             let t = (z - a.y) / (b.y - a.y);
             let p = a + (b - a) * t;
-            let dir = perp_ccw((b - a).normalize_or_zero());
-            let th = ray_polyline(p, dir, inner)?;
+            let dir = if t <= 1e-12 {
+                -sec.normals[k - 1]
+            } else if t >= 1.0 - 1e-12 {
+                -sec.normals[k]
+            } else {
+                perp_ccw((b - a).normalize_or_zero())
+            };
+            let mut best: Option<f64> = None;
+            for (i, w) in sec.pts.windows(2).enumerate() {
+                // Skip the segments the ray starts on.
+                if i + 1 == k || (t <= 1e-12 && i + 2 == k) || (t >= 1.0 - 1e-12 && i == k) {
+                    continue;
+                }
+                if let Some(h) = ray_polyline(p, dir, w)
+                    && h > 1e-6
+                    && best.is_none_or(|b| h < b)
+                {
+                    best = Some(h);
+                }
+            }
+            let th = best?;
             let so = sec.s_outer[k - 1] + (sec.s_outer[k] - sec.s_outer[k - 1]) * t;
             return Some(ThicknessSample {
                 z_mm: round6(z),
                 r_outer_mm: round6(p.x),
                 s_outer_mm: round6(so),
                 thickness_mm: round6(th),
+                on_groove: false,
             });
         }
     }
@@ -289,28 +318,30 @@ fn thickness_at(geo: &VesselGeometry, inner: &[DVec2], z: f64) -> Option<Thickne
 }
 
 /// Exact measurements of a vessel from its section.
-pub fn vessel_metrics(geo: &VesselGeometry, base: &BaseSpec, lip: &LipShape) -> VesselMetrics {
+pub fn vessel_metrics(geo: &VesselGeometry, spec: &VesselSpec) -> VesselMetrics {
+    let (base, lip) = (&spec.base, &spec.lip);
     let sec = &geo.section;
     let lm = &geo.landmarks;
     let top = lm.lip_top;
     let outer: Vec<DVec2> = sec.pts[..=top].to_vec();
     let inner: Vec<DVec2> = sec.pts[top..].to_vec();
     let h = sec.pts[top].y;
-    let (imax, pmax) = outer
-        .iter()
-        .enumerate()
-        .fold((0, DVec2::ZERO), |acc, (i, p)| if p.x > acc.1.x { (i, *p) } else { acc });
+    let (imax, pmax) =
+        outer.iter().enumerate().fold(
+            (0, DVec2::ZERO),
+            |acc, (i, p)| if p.x > acc.1.x { (i, *p) } else { acc },
+        );
     // Neck: an interior minimum of the outer wall between the widest point and the lip.
     let mut neck = None;
     if imax < lm.outer_end {
-        let (kmin, pmin) = (imax + 1..=lm.outer_end)
-            .map(|k| (k, sec.pts[k]))
-            .fold((0, DVec2::new(f64::INFINITY, 0.0)), |acc, (k, p)| {
+        let (kmin, pmin) = (imax + 1..=lm.outer_end).map(|k| (k, sec.pts[k])).fold(
+            (0, DVec2::new(f64::INFINITY, 0.0)),
+            |acc, (k, p)| {
                 if p.x < acc.1.x { (k, p) } else { acc }
-            });
+            },
+        );
         let r_top = sec.pts[top].x;
-        if kmin > imax + 1 && kmin < lm.outer_end && pmin.x < r_top - 0.5 && pmin.x < pmax.x - 0.5
-        {
+        if kmin > imax + 1 && kmin < lm.outer_end && pmin.x < r_top - 0.5 && pmin.x < pmax.x - 0.5 {
             neck = Some((2.0 * pmin.x, pmin.y));
         }
     }
@@ -342,12 +373,23 @@ pub fn vessel_metrics(geo: &VesselGeometry, base: &BaseSpec, lip: &LipShape) -> 
     };
     let mut samples = Vec::new();
     for i in 1..20 {
-        if let Some(s) = thickness_at(geo, &inner, h * i as f64 / 20.0) {
+        if let Some(mut s) = thickness_at(geo, h * i as f64 / 20.0) {
+            s.on_groove = spec
+                .grooves
+                .iter()
+                .zip(&geo.groove_s)
+                .any(|(g, sg)| (s.s_outer_mm - sg).abs() < 0.5 * g.width_mm);
             samples.push(s);
         }
     }
-    let t_rim = thickness_at(geo, &inner, h - 10.0).map(|s| s.thickness_mm);
-    let t_max = thickness_at(geo, &inner, pmax.y).map(|s| s.thickness_mm);
+    let t_rim = thickness_at(geo, h - 10.0).map(|s| s.thickness_mm);
+    let t_max = thickness_at(geo, pmax.y).map(|s| s.thickness_mm);
+    // A corner: the section turns by more than 5° at the widest vertex.
+    let max_at_corner = imax > 0 && imax + 1 < sec.pts.len() && {
+        let u = sec.pts[imax] - sec.pts[imax - 1];
+        let v = sec.pts[imax + 1] - sec.pts[imax];
+        u.perp_dot(v).atan2(u.dot(v)).abs() > 5f64.to_radians()
+    };
     // Cavity: the inner profile closed by the axis and the plane of the lip top (clockwise).
     let mut cavity = inner.clone();
     cavity.push(DVec2::new(0.0, h));
@@ -363,6 +405,7 @@ pub fn vessel_metrics(geo: &VesselGeometry, base: &BaseSpec, lip: &LipShape) -> 
         rim_inner_diameter: 2.0 * sec.pts[lm.inner_start].x,
         max_diameter: 2.0 * pmax.x,
         max_diameter_z: pmax.y,
+        max_at_corner,
         neck,
         base_type: base_type.into(),
         base_diameter,
@@ -400,6 +443,7 @@ impl Truth {
             height_mm: round6(m.height),
             max_diameter_mm: round6(m.max_diameter),
             max_diameter_z_mm: round6(m.max_diameter_z),
+            max_diameter_at_corner: m.max_at_corner,
             rim_diameter_mm: Some(round6(m.rim_diameter)),
             rim_inner_diameter_mm: Some(round6(m.rim_inner_diameter)),
             lip_shape: Some(m.lip_shape.clone()),

@@ -418,13 +418,10 @@ impl App {
         let offset = self.top.saturating_sub(margin);
         let limit = rows + 2 * margin;
         self.queries += 1;
-        match self.archive.list_window(
-            &self.filter,
-            self.sort,
-            offset,
-            limit,
-            self.count,
-        ) {
+        match self
+            .archive
+            .list_window(&self.filter, self.sort, offset, limit, self.count)
+        {
             Ok(found) => {
                 self.window = Window {
                     offset,
