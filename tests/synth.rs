@@ -662,3 +662,51 @@ fn scans_load_with_the_right_unit_guess() {
     assert_eq!(scan.mesh.triangles, s.mesh.triangles);
     assert_eq!(scan.mesh.positions, s.mesh.positions);
 }
+
+#[test]
+fn invalid_specs_are_errors_not_panics() {
+    use synth::{HandleSpec, SherdSpec, VesselSpec};
+    let mut v = VesselSpec::test_bowl();
+    v.handle = Some(HandleSpec {
+        z_upper_mm: 69.9,
+        z_lower_mm: 1.0,
+        angle_deg: 0.0,
+        projection_mm: 20.0,
+        thickness_mm: 6.0,
+        width_mm: 12.0,
+    });
+    assert!(synth::vessel(&v, 1).is_err(), "handle on the lip");
+    let mut v = VesselSpec::test_bowl();
+    v.grooves.push(synth::Groove {
+        z_mm: 500.0,
+        width_mm: 1.0,
+        depth_mm: 0.3,
+    });
+    assert!(synth::vessel(&v, 1).is_err(), "groove off the wall");
+    let s = SherdSpec {
+        vessel: VesselSpec::test_bowl(),
+        theta_start_deg: 0.0,
+        width_deg: 60.0,
+        z_min_mm: 200.0,
+        z_max_mm: 300.0,
+        r_min_mm: 0.0,
+        break_amplitude_deg: 0.0,
+        resolution: synth::Resolution::default(),
+        realism: synth::Realism::none(),
+    };
+    assert!(synth::sherd(&s, 1).is_err(), "empty sherd");
+    let s = SherdSpec {
+        z_min_mm: -1.0,
+        z_max_mm: 20.0,
+        ..s
+    };
+    assert!(synth::sherd(&s, 1).is_err(), "base sherd through the axis");
+    let s = SherdSpec {
+        r_min_mm: 10.0,
+        ..s
+    };
+    let ok = synth::sherd(&s, 1).unwrap();
+    assert_watertight("base sherd", &ok.mesh);
+    let v = mesh_volume(&ok.mesh);
+    assert!((v - ok.truth.volume_mm3).abs() / v < 1e-3);
+}

@@ -966,3 +966,117 @@ pub fn build_whorl(spec: &WhorlSpec) -> Result<WhorlGeometry, SynthError> {
         groove,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::spec::{ProfilePoint, VesselSpec};
+
+    fn build(spec: &VesselSpec) -> VesselGeometry {
+        match build_vessel(spec, &spec.resolution) {
+            Ok(g) => g,
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    #[test]
+    fn bowl_section_runs_axis_to_axis_counter_clockwise() {
+        let g = build(&VesselSpec::test_bowl());
+        let sec = &g.section;
+        assert_eq!(sec.pts[0], DVec2::ZERO);
+        assert_eq!(sec.pts[sec.pts.len() - 1], DVec2::new(0.0, 7.0));
+        assert!(super::super::geom2::signed_area(&sec.pts) > 0.0);
+        assert_eq!(sec.parts[0], Part::Underside);
+        assert_eq!(sec.parts[sec.pts.len() - 1], Part::Floor);
+        // The base edge is a vertex at (40, 0), the lip top is the highest vertex.
+        let be = g.landmarks.base_edge.unwrap();
+        assert!((sec.pts[be] - DVec2::new(40.0, 0.0)).length() < 1e-12);
+        let top = g.landmarks.lip_top;
+        assert!(sec.pts.iter().all(|p| p.y <= sec.pts[top].y));
+        // Outward normals point down on the underside and up on the floor.
+        assert!(sec.normals[1].y < -0.99);
+        assert!(sec.normals[sec.pts.len() - 2].y > 0.99);
+        // Spacing stays near the target edge length.
+        for w in sec.pts.windows(2) {
+            assert!((w[1] - w[0]).length() < 1.6 * sec_edge());
+        }
+    }
+
+    fn sec_edge() -> f64 {
+        Resolution::default().edge_mm
+    }
+
+    #[test]
+    fn flat_lip_is_horizontal_and_round_bottom_starts_flat() {
+        let mut spec = VesselSpec::test_bowl();
+        spec.lip = LipShape::Flat;
+        let g = build(&spec);
+        let (o, i) = (g.landmarks.outer_end, g.landmarks.inner_start);
+        assert_eq!(g.section.pts[o].y, g.section.pts[i].y);
+        assert_eq!(g.landmarks.lip_top, o);
+        let spec = VesselSpec {
+            outer: vec![
+                ProfilePoint::new(0.0, 0.0),
+                ProfilePoint::new(40.0, 10.0),
+                ProfilePoint::new(60.0, 50.0),
+            ],
+            base: BaseSpec::Round,
+            ..VesselSpec::test_bowl()
+        };
+        let g = build(&spec);
+        let sec = &g.section;
+        assert_eq!(sec.pts[0], DVec2::ZERO);
+        assert_eq!(sec.pts[sec.pts.len() - 1].x, 0.0);
+        // Horizontal tangent at the axis: the first chord is nearly flat.
+        let d = sec.pts[1] - sec.pts[0];
+        assert!(d.y.abs() < 0.05 * d.x, "{d:?}");
+        assert!((g.base_thickness - 6.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn ring_foot_and_grooves() {
+        let mut spec = VesselSpec::test_bowl();
+        spec.base = BaseSpec::RingFoot {
+            inner_radius_mm: 32.0,
+            height_mm: 4.0,
+            thickness_mm: 6.0,
+        };
+        spec.grooves = vec![crate::synth::spec::Groove {
+            z_mm: 40.0,
+            width_mm: 1.5,
+            depth_mm: 0.4,
+        }];
+        let g = build(&spec);
+        let sec = &g.section;
+        assert_eq!(sec.pts[0], DVec2::new(0.0, 4.0));
+        let fi = g.landmarks.foot_inner.unwrap();
+        assert!((sec.pts[fi] - DVec2::new(32.0, 0.0)).length() < 1e-12);
+        assert_eq!(sec.pts[sec.pts.len() - 1], DVec2::new(0.0, 10.0));
+        // The groove is resolved: several vertices inside its width.
+        let sg = g.groove_s[0];
+        let n = sec
+            .s_outer
+            .iter()
+            .filter(|s| (**s - sg).abs() < 0.75)
+            .count();
+        assert!(n >= 5, "{n} vertices in the groove");
+    }
+
+    #[test]
+    fn impossible_walls_are_errors() {
+        let mut spec = VesselSpec::test_bowl();
+        spec.thickness = vec![[0.0, 60.0]];
+        assert!(build_vessel(&spec, &spec.resolution).is_err());
+        spec.thickness = vec![];
+        assert!(build_vessel(&spec, &spec.resolution).is_err());
+        let mut spec = VesselSpec::test_bowl();
+        spec.outer.truncate(1);
+        assert!(build_vessel(&spec, &spec.resolution).is_err());
+        let mut spec = VesselSpec::test_bowl();
+        spec.base = BaseSpec::Round;
+        assert!(build_vessel(&spec, &spec.resolution).is_err());
+        let mut spec = VesselSpec::test_bowl();
+        spec.resolution.edge_mm = 0.0;
+        assert!(build_vessel(&spec, &spec.resolution).is_err());
+    }
+}
