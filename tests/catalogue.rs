@@ -124,6 +124,16 @@ fn archive_made_with_first_migration_opens_after_later_ones() {
         )
         .unwrap();
     assert_eq!(n, 1);
+    // migration 2 computed the natural sort key of the old row
+    let key: String = a
+        .connection()
+        .query_row(
+            "SELECT inventory_sort FROM finds WHERE inventory_no = 'OLD-1'",
+            [],
+            |r| r.get(0),
+        )
+        .unwrap();
+    assert_eq!(key, sherd::catalogue::natural_key("OLD-1"));
 }
 
 #[test]

@@ -410,3 +410,106 @@ fn the_sample_archive_builds_into_a_full_catalogue() {
         .collect();
     assert!(types.len() >= 6, "{types:?}");
 }
+
+/// `../shared/data`, or `None` with a notice when it is absent (a user's clone). With `CI`
+/// set its absence is a failure: these tests must never pass silently.
+fn shared_data() -> Option<PathBuf> {
+    let dir = repo().join("../shared/data");
+    if dir.is_dir() {
+        return Some(dir);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("CI is set but {} is missing", dir.display());
+    }
+    eprintln!(
+        "notice: {} is absent; skipping the test on real scans",
+        dir.display()
+    );
+    None
+}
+
+#[test]
+fn real_scans_import_with_companions_warnings_and_point_clouds() {
+    let Some(data) = shared_data() else { return };
+    let t = tempfile::tempdir().unwrap();
+    let arch = t.path().join("arch");
+    ok_json(&["init", arch.to_str().unwrap(), "--json"], t.path());
+    let ramekin = data.join("vessels_gso/glazed_rim_porcelain_ramekin.obj");
+    let bowl = data.join("vessels_gso/red_bowl.obj");
+    let pot1 = data.join("sherds_pointclouds_aafr/Pot_obj1.ply");
+    let v = ok_json(
+        &[
+            "--archive",
+            arch.to_str().unwrap(),
+            "import",
+            "--units",
+            "m",
+            ramekin.to_str().unwrap(),
+            bowl.to_str().unwrap(),
+            pot1.to_str().unwrap(),
+            "--json",
+        ],
+        t.path(),
+    );
+    assert_eq!(v["created"], 3, "{v:#}");
+    let items = v["items"].as_array().unwrap();
+    // red_bowl names model.mtl, which is not there: a warning, not an error
+    let bowl_item = items
+        .iter()
+        .find(|i| i["inventory_no"] == "red_bowl")
+        .unwrap();
+    let warnings = bowl_item["warnings"].to_string();
+    assert!(warnings.contains("model.mtl"), "{warnings}");
+    // the point cloud is said to be one
+    let pot_item = items
+        .iter()
+        .find(|i| i["inventory_no"] == "Pot_obj1")
+        .unwrap();
+    assert!(
+        pot_item["warnings"].to_string().contains("point cloud"),
+        "{pot_item}"
+    );
+
+    let v = ok_json(
+        &[
+            "--archive",
+            arch.to_str().unwrap(),
+            "show",
+            "glazed_rim_porcelain_ramekin",
+            "--json",
+        ],
+        t.path(),
+    );
+    let scan = &v["scans"][0];
+    assert_eq!(scan["vertices"], 8307);
+    assert_eq!(scan["faces"], 16274);
+    assert_eq!(scan["units"], "m");
+    assert_eq!(scan["units_guessed"], false);
+    // the MTL and its texture were copied beside the original, unchanged
+    let copy = arch.join(scan["file"].as_str().unwrap());
+    let dir = copy.parent().unwrap();
+    for companion in ["glazed_rim_porcelain_ramekin.mtl", "texture.png"] {
+        let got = std::fs::read(dir.join(companion)).unwrap();
+        let want = std::fs::read(data.join("vessels_gso").join(companion)).unwrap();
+        assert!(got == want, "{companion} differs");
+    }
+    // size in mm: a ramekin of roughly 9 cm
+    let w = scan["bbox_max_mm"][0].as_f64().unwrap() - scan["bbox_min_mm"][0].as_f64().unwrap();
+    assert!((50.0..150.0).contains(&w), "{w}");
+
+    let v = ok_json(
+        &[
+            "--archive",
+            arch.to_str().unwrap(),
+            "show",
+            "Pot_obj1",
+            "--json",
+        ],
+        t.path(),
+    );
+    assert_eq!(v["scans"][0]["point_cloud"], true);
+    assert_eq!(v["scans"][0]["vertices"], 50000);
+    assert_eq!(v["scans"][0]["faces"], 0);
+    let out = run(&["--archive", arch.to_str().unwrap(), "verify"], t.path());
+    assert!(out.status.success());
+}

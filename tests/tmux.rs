@@ -127,7 +127,7 @@ fn tui_in_tmux_open_search_help_quit() {
         .iter()
         .map(|r| r.meta.inventory_no.clone())
         .collect();
-    invs.sort_by_key(|s| s.to_lowercase());
+    invs.sort_by_key(|s| sherd::catalogue::natural_key(s));
     let whorl = requests
         .iter()
         .find(|r| {

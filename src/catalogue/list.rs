@@ -1,7 +1,7 @@
 //! The finds list: filters, sort orders and paged queries.
 //!
 //! A page is read in two steps so that a page deep in a 100k-find archive stays cheap: first the ids of the page (only the sort expression is
-//! evaluated for the skipped rows; sorting by inventory number walks the `inventory_no`
+//! evaluated for the skipped rows; sorting by inventory number walks the natural-order
 //! index), then the summary columns (type, latest scan, state, warnings) for those ids only.
 //! Filters mean the same for [`count`] and the pages (tested below).
 
@@ -15,8 +15,8 @@ use super::records::{FindFilter, FindSort, FindState, FindSummary, SortKey};
 /// The SQL sort expression of a key (ties are broken by inventory number, then id).
 fn order_expr(key: SortKey) -> &'static str {
     match key {
-        // Binary order: the UNIQUE index on inventory_no serves it.
-        SortKey::InventoryNo => "f.inventory_no",
+        // Natural order (see `natural_key`); the index on (inventory_sort, inventory_no) serves it.
+        SortKey::InventoryNo => "f.inventory_sort",
         SortKey::Site => "f.site COLLATE NOCASE",
         SortKey::Period => "f.period COLLATE NOCASE",
         SortKey::ObjectType => "f.object_type COLLATE NOCASE",
@@ -116,8 +116,11 @@ pub(crate) fn page_ids_sql(filter: &FindFilter, sort: FindSort) -> (String, Vec<
     let dir = if sort.descending { "DESC" } else { "ASC" };
     // Inventory numbers are unique, so they settle every tie.
     let order = match sort.key {
-        SortKey::InventoryNo => format!("f.inventory_no {dir}"),
-        key => format!("{} {dir}, f.inventory_no {dir}", order_expr(key)),
+        SortKey::InventoryNo => format!("f.inventory_sort {dir}, f.inventory_no {dir}"),
+        key => format!(
+            "{} {dir}, f.inventory_sort {dir}, f.inventory_no {dir}",
+            order_expr(key)
+        ),
     };
     (
         format!(

@@ -121,3 +121,75 @@ pub fn hex(bytes: &[u8]) -> String {
     }
     s
 }
+
+/// The natural sort key of an inventory number: letters compared without case, runs of digits
+/// by their value (`KBS-G3-1` < `KBS-G12-1` < `kbs-g12-02`). Stored in `finds.inventory_sort`.
+pub fn natural_key(inventory_no: &str) -> String {
+    let mut out = String::with_capacity(inventory_no.len() + 8);
+    let mut chars = inventory_no.trim().chars().peekable();
+    while let Some(c) = chars.next() {
+        if c.is_ascii_digit() {
+            let mut digits = String::from(c);
+            while let Some(d) = chars.peek().copied().filter(char::is_ascii_digit) {
+                digits.push(d);
+                chars.next();
+            }
+            let value = digits.trim_start_matches('0');
+            let value = if value.is_empty() { "0" } else { value };
+            // the length first, so that shorter numbers sort before longer ones
+            out.push_str(&format!("{:02}", value.len().min(99)));
+            out.push_str(value);
+        } else {
+            out.extend(c.to_lowercase());
+        }
+    }
+    out
+}
+
+/// Register sherd's SQL functions on a connection (`sherd_natural_key`).
+pub(crate) fn register_functions(conn: &rusqlite::Connection) -> rusqlite::Result<()> {
+    use rusqlite::functions::FunctionFlags;
+    conn.create_scalar_function(
+        "sherd_natural_key",
+        1,
+        FunctionFlags::SQLITE_UTF8 | FunctionFlags::SQLITE_DETERMINISTIC,
+        |ctx| {
+            let s: String = ctx.get(0)?;
+            Ok(natural_key(&s))
+        },
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::natural_key;
+
+    #[test]
+    fn natural_order_of_inventory_numbers() {
+        let mut v = vec![
+            "KBS-G12-1",
+            "KBS-G3-1",
+            "kbs-g3-2",
+            "KBS-G100",
+            "KBS-G21-2",
+            "A-007",
+            "A-7a",
+            "A-10",
+        ];
+        v.sort_by_key(|s| natural_key(s));
+        assert_eq!(
+            v,
+            [
+                "A-007",
+                "A-7a",
+                "A-10",
+                "KBS-G3-1",
+                "kbs-g3-2",
+                "KBS-G12-1",
+                "KBS-G21-2",
+                "KBS-G100"
+            ]
+        );
+        assert_eq!(natural_key("A-007"), natural_key("a-7"));
+    }
+}

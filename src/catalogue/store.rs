@@ -109,6 +109,7 @@ impl Archive {
         let conn = Connection::open_with_flags(&db_path, flags).map_err(sql_err)?;
         conn.busy_timeout(Duration::from_secs(30))
             .map_err(sql_err)?;
+        super::register_functions(&conn).map_err(sql_err)?;
         // Refuse a newer schema before changing anything (even the journal mode).
         let found: u32 = conn
             .query_row("PRAGMA user_version", [], |r| r.get(0))
@@ -583,8 +584,8 @@ pub fn upsert_find_change(
             let attrs = attributes_json(&meta.attributes);
             tx.execute(
                 "INSERT INTO finds (inventory_no, site, context, period, material, object_type,
-                                    description, attributes)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+                                    description, attributes, inventory_sort)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, sherd_natural_key(?1))",
                 params![
                     inv,
                     meta.site,
