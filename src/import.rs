@@ -21,18 +21,7 @@ use crate::mesh::Units;
 use crate::mesh::io::{self as meshio, LoadError, LoadOptions, Scan};
 use crate::mesh::stats::MeshStats;
 
-/// The manifest columns sherd knows; any other column becomes a free attribute.
-pub const MANIFEST_COLUMNS: [&str; 9] = [
-    "inventory_no",
-    "site",
-    "context",
-    "period",
-    "material",
-    "object_type",
-    "scan",
-    "units",
-    "description",
-];
+pub use crate::catalogue::MANIFEST_COLUMNS;
 
 /// Errors of the import.
 #[derive(Debug, thiserror::Error)]

@@ -513,3 +513,83 @@ fn real_scans_import_with_companions_warnings_and_point_clouds() {
     let out = run(&["--archive", arch.to_str().unwrap(), "verify"], t.path());
     assert!(out.status.success());
 }
+
+#[test]
+fn an_import_killed_midway_leaves_whole_finds_and_resumes() {
+    let t = tempfile::tempdir().unwrap();
+    let arch = t.path().join("arch");
+    ok_json(&["init", arch.to_str().unwrap(), "--json"], t.path());
+    let src = t.path().join("src");
+    std::fs::create_dir_all(&src).unwrap();
+    let n = 60;
+    let mut csv = String::from("inventory_no,site,scan,units\n");
+    for i in 0..n {
+        let name = format!("K-{i:03}.ply");
+        // big enough that the import takes a while
+        write_ply(&src.join(&name), &prism(2000 + i, 30.0 + i as f64, 50.0));
+        csv.push_str(&format!("K-{i:03},Kill site,{name},mm\n"));
+    }
+    std::fs::write(src.join("m.csv"), csv).unwrap();
+    let args = [
+        "--archive",
+        arch.to_str().unwrap(),
+        "import",
+        "--manifest",
+        src.join("m.csv").to_str().unwrap().to_string().leak(),
+        "--json",
+    ];
+    let mut child = sherd()
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // kill it (SIGKILL) once some finds are in
+    let start = std::time::Instant::now();
+    loop {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        let v = ok_json(
+            &["--archive", arch.to_str().unwrap(), "list", "--json"],
+            t.path(),
+        );
+        let count = v["count"].as_u64().unwrap();
+        if count >= 3 || start.elapsed().as_secs() > 60 {
+            break;
+        }
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+
+    // whatever got in is whole: every find has its scan, every scan its verified original
+    let v = ok_json(
+        &["--archive", arch.to_str().unwrap(), "list", "--json"],
+        t.path(),
+    );
+    let partial = v["count"].as_u64().unwrap();
+    eprintln!("killed after {partial} of {n} finds");
+    assert!(partial >= 3 && partial < n as u64, "{partial}");
+    for f in v["finds"].as_array().unwrap() {
+        assert_eq!(f["state"], "imported", "{f}");
+        assert!(f["triangles"].as_u64().unwrap() > 0);
+    }
+    let out = run(&["--archive", arch.to_str().unwrap(), "verify"], t.path());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    // running the import again completes it without redoing what is there
+    let v = ok_json(&args, t.path());
+    assert_eq!(v["failed"], 0, "{v:#}");
+    assert_eq!(
+        v["created"].as_u64().unwrap() + v["unchanged"].as_u64().unwrap(),
+        n as u64
+    );
+    assert!(v["unchanged"].as_u64().unwrap() >= partial);
+    let v = ok_json(
+        &["--archive", arch.to_str().unwrap(), "list", "--json"],
+        t.path(),
+    );
+    assert_eq!(v["count"], n);
+}

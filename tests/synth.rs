@@ -336,20 +336,7 @@ fn manifest_is_importable() {
     let repo = archive_dir();
     let mut rdr = csv::Reader::from_path(repo.join("manifest.csv")).unwrap();
     let header: Vec<String> = rdr.headers().unwrap().iter().map(String::from).collect();
-    assert_eq!(
-        &header[..9],
-        [
-            "inventory_no",
-            "site",
-            "context",
-            "period",
-            "material",
-            "object_type",
-            "scan",
-            "units",
-            "description"
-        ]
-    );
+    assert_eq!(&header[..9], sherd::catalogue::MANIFEST_COLUMNS);
     assert!(header.len() > 9, "extra free-attribute columns");
     let rows: Vec<csv::StringRecord> = rdr.records().map(|r| r.unwrap()).collect();
     assert_eq!(rows.len(), 12);

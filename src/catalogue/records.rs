@@ -2,6 +2,20 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The columns of a manifest that sherd knows, in their usual order; any other column of a
+/// manifest becomes a free attribute of the find.
+pub const MANIFEST_COLUMNS: [&str; 9] = [
+    "inventory_no",
+    "site",
+    "context",
+    "period",
+    "material",
+    "object_type",
+    "scan",
+    "units",
+    "description",
+];
+
 /// The descriptive metadata of a find (what a manifest row or an edit form holds).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct FindMeta {

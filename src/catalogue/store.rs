@@ -47,6 +47,21 @@ pub struct NewScan {
 
 use super::list::{self, STATE_SQL, state_from_code};
 
+/// Create an archive's folders (the folder itself, `scans/`, `figures/`).
+fn create_layout(dir: &Path) -> Result<()> {
+    for sub in [
+        dir.to_path_buf(),
+        dir.join(SCANS_DIR),
+        dir.join(FIGURES_DIR),
+    ] {
+        std::fs::create_dir_all(&sub).map_err(|source| CatalogueError::Io {
+            path: sub.clone(),
+            source,
+        })?;
+    }
+    Ok(())
+}
+
 impl Archive {
     /// Create a new, empty archive in `dir` (created if missing; it must not hold one yet).
     pub fn init(dir: &Path) -> Result<Archive> {
@@ -56,16 +71,7 @@ impl Archive {
                 path: dir.to_path_buf(),
             });
         }
-        for sub in [
-            dir.to_path_buf(),
-            dir.join(SCANS_DIR),
-            dir.join(FIGURES_DIR),
-        ] {
-            std::fs::create_dir_all(&sub).map_err(|source| CatalogueError::Io {
-                path: sub.clone(),
-                source,
-            })?;
-        }
+        create_layout(dir)?;
         Self::open_inner(dir, true, schema_version())
     }
 
@@ -83,16 +89,7 @@ impl Archive {
     /// For tests of schema upgrades; everything else uses [`Archive::open`].
     #[doc(hidden)]
     pub fn open_at_version(dir: &Path, version: u32) -> Result<Archive> {
-        for sub in [
-            dir.to_path_buf(),
-            dir.join(SCANS_DIR),
-            dir.join(FIGURES_DIR),
-        ] {
-            std::fs::create_dir_all(&sub).map_err(|source| CatalogueError::Io {
-                path: sub.clone(),
-                source,
-            })?;
-        }
+        create_layout(dir)?;
         Self::open_inner(dir, true, version)
     }
 

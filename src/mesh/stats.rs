@@ -176,64 +176,7 @@ mod tests {
     }
 
     fn icosphere(subdiv: u32) -> Mesh {
-        let g = (1.0 + 5f64.sqrt()) / 2.0;
-        let mut p: Vec<DVec3> = [
-            (-1.0, g, 0.0),
-            (1.0, g, 0.0),
-            (-1.0, -g, 0.0),
-            (1.0, -g, 0.0),
-            (0.0, -1.0, g),
-            (0.0, 1.0, g),
-            (0.0, -1.0, -g),
-            (0.0, 1.0, -g),
-            (g, 0.0, -1.0),
-            (g, 0.0, 1.0),
-            (-g, 0.0, -1.0),
-            (-g, 0.0, 1.0),
-        ]
-        .iter()
-        .map(|&(x, y, z)| DVec3::new(x, y, z).normalize())
-        .collect();
-        let mut t: Vec<[u32; 3]> = vec![
-            [0, 11, 5],
-            [0, 5, 1],
-            [0, 1, 7],
-            [0, 7, 10],
-            [0, 10, 11],
-            [1, 5, 9],
-            [5, 11, 4],
-            [11, 10, 2],
-            [10, 7, 6],
-            [7, 1, 8],
-            [3, 9, 4],
-            [3, 4, 2],
-            [3, 2, 6],
-            [3, 6, 8],
-            [3, 8, 9],
-            [4, 9, 5],
-            [2, 4, 11],
-            [6, 2, 10],
-            [8, 6, 7],
-            [9, 8, 1],
-        ];
-        for _ in 0..subdiv {
-            let mut mid = std::collections::HashMap::new();
-            let mut next = Vec::new();
-            let mut m = |a: u32, b: u32, p: &mut Vec<DVec3>| {
-                *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                    p.push(((p[a as usize] + p[b as usize]) * 0.5).normalize());
-                    p.len() as u32 - 1
-                })
-            };
-            for [a, b, c] in t {
-                let ab = m(a, b, &mut p);
-                let bc = m(b, c, &mut p);
-                let ca = m(c, a, &mut p);
-                next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-            }
-            t = next;
-        }
-        mesh(p, t)
+        crate::synth::icosphere(1.0, subdiv)
     }
 
     #[test]

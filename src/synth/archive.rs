@@ -114,22 +114,9 @@ pub struct SampleSummary {
     pub total_scan_bytes: u64,
 }
 
-/// The manifest columns, in order (the first nine are the ones sherd knows; the rest become
-/// free attributes).
-pub const MANIFEST_HEADER: [&str; 12] = [
-    "inventory_no",
-    "site",
-    "context",
-    "period",
-    "material",
-    "object_type",
-    "scan",
-    "units",
-    "description",
-    "excavator",
-    "fabric",
-    "find_date",
-];
+/// The free-attribute columns of the sample manifest, after sherd's own
+/// [`MANIFEST_COLUMNS`](crate::catalogue::MANIFEST_COLUMNS).
+pub const MANIFEST_EXTRA_COLUMNS: [&str; 3] = ["excavator", "fabric", "find_date"];
 
 /// (Re)write the sample archive into `dir`: `source/<INV>.ply`, `truth/<INV>.json` and
 /// `manifest.csv`, byte for byte the same on every run. Other files in `dir` are left alone.
@@ -184,8 +171,12 @@ pub fn manifest_csv(finds: &[SampleFind]) -> Result<String, SynthError> {
     let mut w = csv::WriterBuilder::new()
         .terminator(csv::Terminator::Any(b'\n'))
         .from_writer(Vec::new());
-    w.write_record(MANIFEST_HEADER)
-        .map_err(|e| err(e.to_string()))?;
+    w.write_record(
+        crate::catalogue::MANIFEST_COLUMNS
+            .iter()
+            .chain(MANIFEST_EXTRA_COLUMNS.iter()),
+    )
+    .map_err(|e| err(e.to_string()))?;
     for f in finds {
         let scan = f.scan_path();
         w.write_record([
