@@ -68,23 +68,6 @@ impl Session {
             std::thread::sleep(Duration::from_millis(100));
         }
     }
-
-    fn pane_dead(&self) -> Option<i32> {
-        let out = self
-            .tmux()
-            .args([
-                "list-panes",
-                "-t",
-                &self.name,
-                "-F",
-                "#{pane_dead} #{pane_dead_status}",
-            ])
-            .output()
-            .ok()?;
-        let s = String::from_utf8_lossy(&out.stdout);
-        let mut it = s.split_whitespace();
-        (it.next()? == "1").then(|| it.next().and_then(|c| c.parse().ok()).unwrap_or(-1))
-    }
 }
 
 impl Drop for Session {
@@ -142,8 +125,9 @@ fn tui_in_tmux_open_search_help_quit() {
         socket: format!("sherd-e2e-{}", std::process::id()),
         name: "e2e".into(),
     };
+    // the shell reports sherd's exit status on the pane (tmux's own pane status is racy)
     let cmd = format!(
-        "{} open {}",
+        "'{}' open '{}'; echo \"sherd exited with status $?\"; sleep 60",
         env!("CARGO_BIN_EXE_sherd"),
         arch.to_str().unwrap()
     );
@@ -154,10 +138,6 @@ fn tui_in_tmux_open_search_help_quit() {
         .status()
         .unwrap();
     assert!(ok.success());
-    let _ = s
-        .tmux()
-        .args(["set-option", "-t", &s.name, "remain-on-exit", "on"])
-        .status();
 
     // first use: the catalogue is built, then the list shows every find
     let screen = s.wait_for("the finds list", 120, |p| {
@@ -212,22 +192,14 @@ fn tui_in_tmux_open_search_help_quit() {
 
     // quit: the program ends with status 0 and leaves the alternate screen
     s.keys(&["q"]);
-    let start = Instant::now();
-    let status = loop {
-        if let Some(code) = s.pane_dead() {
-            break code;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "sherd did not quit:\n{}",
-            s.capture()
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    assert_eq!(status, 0, "{}", s.capture());
-    let screen = s.capture();
+    let screen = s.wait_for("sherd to exit", 10, |p| {
+        p.contains("sherd exited with status")
+    });
+    assert!(screen.contains("sherd exited with status 0"), "{screen}");
     assert!(
         !screen.contains("┏ Finds"),
         "the terminal was not restored:\n{screen}"
     );
+    let built = format!("catalogue built: {} finds imported, 0 failed", invs.len());
+    assert!(screen.contains(&built), "{screen}");
 }
