@@ -593,3 +593,22 @@ fn an_import_killed_midway_leaves_whole_finds_and_resumes() {
     );
     assert_eq!(v["count"], n);
 }
+
+#[test]
+fn synth_command_rewrites_the_sample_archive_byte_for_byte() {
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("regen");
+    let v = ok_json(&["synth", out.to_str().unwrap(), "--json"], t.path());
+    let finds = v["finds"].as_array().unwrap();
+    assert_eq!(finds.len(), 12);
+    let sample = repo().join("sample-archive");
+    for rel in [
+        "manifest.csv",
+        "source/KBS-G12-2.ply",
+        "truth/KBS-G16-3.json",
+    ] {
+        let a = std::fs::read(out.join(rel)).unwrap();
+        let b = std::fs::read(sample.join(rel)).unwrap();
+        assert!(a == b, "{rel} differs from the shipped sample archive");
+    }
+}
