@@ -44,6 +44,13 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Show { find, out } => show(&archive_dir, &find, out.json),
         Command::Inspect { file, units, out } => inspect(&file, units.as_deref(), out.json),
         Command::Verify { out } => verify(&archive_dir, out.json),
+        Command::Curvature {
+            file,
+            scale_mm,
+            units,
+            output,
+            out,
+        } => curvature(&file, scale_mm, units.as_deref(), &output, out.json),
         Command::Open { dir } => open(dir.as_deref().unwrap_or(&archive_dir)),
         Command::Synth { dir, out } => synth(&dir, out.json),
     }
@@ -592,6 +599,157 @@ fn synth(dir: &Path, json: bool) -> Result<ExitCode> {
             summary.finds.len(),
             summary.total_scan_bytes as f64 / 1e6,
             summary.manifest.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn curvature(
+    file: &Path,
+    scale_mm: Option<f64>,
+    units: Option<&str>,
+    output: &Path,
+    json: bool,
+) -> Result<ExitCode> {
+    use sherd::mesh::curvature::{CurvatureParams, principal_curvatures};
+    use sherd::mesh::io::ply::{VertexProperty, write_binary};
+
+    let given = parse_units(units)?;
+    // read the coordinates as they are in the file; convert a copy to mm for the geometry
+    let raw = meshio::load(
+        file,
+        &LoadOptions {
+            units: Some(Units::Mm),
+        },
+    )?;
+    if raw.mesh.triangles.is_empty() {
+        bail!(
+            "{}: a point cloud has no surface to take curvature of",
+            file.display()
+        );
+    }
+    let (unit, guessed) = match given {
+        Some(u) => (u, false),
+        None => {
+            let (lo, hi) = raw.mesh.bbox().unwrap_or_default();
+            (Units::guess_from_extent((hi - lo).max_element()), true)
+        }
+    };
+    if guessed {
+        eprintln!(
+            "{}: warning: units guessed as {unit} from the size; give --units to be sure",
+            file.display()
+        );
+    }
+    let mut mm = raw.mesh.clone();
+    mm.scale(unit.to_mm());
+    let params = CurvatureParams { scale_mm };
+    let c = principal_curvatures(&mm, &params).with_context(|| file.display().to_string())?;
+
+    let f32s = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+    let comp = |v: &[glam::DVec3], i: usize| v.iter().map(|d| d[i] as f32).collect::<Vec<f32>>();
+    let (k1, k2) = (f32s(&c.k1), f32s(&c.k2));
+    let d1: Vec<Vec<f32>> = (0..3).map(|i| comp(&c.d1, i)).collect();
+    let d2: Vec<Vec<f32>> = (0..3).map(|i| comp(&c.d2, i)).collect();
+    let valid: Vec<f32> = c.valid.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
+    let mut out_mesh = raw.mesh.clone();
+    out_mesh.normals = Some(c.normals.iter().map(|n| n.as_vec3()).collect());
+    out_mesh.colors = None;
+    let extra = [
+        VertexProperty {
+            name: "k1",
+            values: &k1,
+        },
+        VertexProperty {
+            name: "k2",
+            values: &k2,
+        },
+        VertexProperty {
+            name: "d1x",
+            values: &d1[0],
+        },
+        VertexProperty {
+            name: "d1y",
+            values: &d1[1],
+        },
+        VertexProperty {
+            name: "d1z",
+            values: &d1[2],
+        },
+        VertexProperty {
+            name: "d2x",
+            values: &d2[0],
+        },
+        VertexProperty {
+            name: "d2y",
+            values: &d2[1],
+        },
+        VertexProperty {
+            name: "d2z",
+            values: &d2[2],
+        },
+        VertexProperty {
+            name: "valid",
+            values: &valid,
+        },
+    ];
+    let comments = [
+        format!("sherd {} curvature", sherd::VERSION),
+        "method per-face curvature tensors (Rusinkiewicz 2004), Gaussian-smoothed".to_string(),
+        format!("scale_mm {}", c.scale_mm),
+        format!("units {unit}{}", if guessed { " (guessed)" } else { "" }),
+        "k1 k2 in 1/mm, k1 >= k2, positive = convex".to_string(),
+        format!("input_sha256 {}", raw.sha256),
+    ];
+    let comment_refs: Vec<&str> = comments.iter().map(String::as_str).collect();
+    // write to a temporary name, then rename, so a failed run leaves no half-written file
+    let tmp = output.with_extension("ply.partial");
+    let io = |p: &Path| {
+        let p = p.display().to_string();
+        move |e: std::io::Error| anyhow::anyhow!("{p}: {e}")
+    };
+    {
+        let f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
+        write_binary(std::io::BufWriter::new(f), &out_mesh, &comment_refs, &extra)
+            .map_err(io(&tmp))?;
+    }
+    std::fs::rename(&tmp, output).map_err(io(output))?;
+    let finite: Vec<(f64, f64)> =
+        c.k1.iter()
+            .zip(&c.k2)
+            .zip(&c.valid)
+            .filter(|(_, v)| **v)
+            .map(|((a, b), _)| (*a, *b))
+            .collect();
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    };
+    let k1_med = median(finite.iter().map(|p| p.0).collect());
+    let k2_med = median(finite.iter().map(|p| p.1).collect());
+    if json {
+        print_json(&json!({
+            "file": file.display().to_string(),
+            "output": output.display().to_string(),
+            "vertices": raw.mesh.positions.len(),
+            "faces": raw.mesh.triangles.len(),
+            "units": unit.as_str(),
+            "units_guessed": guessed,
+            "scale_mm": c.scale_mm,
+            "mean_edge_mm": c.mean_edge_mm,
+            "valid_vertices": finite.len(),
+            "k1_median_per_mm": k1_med,
+            "k2_median_per_mm": k2_med,
+            "input_sha256": raw.sha256,
+            "software_version": sherd::VERSION,
+        }))?;
+    } else {
+        eprintln!(
+            "{}: curvature of {} vertices at a scale of {:.3} mm written to {}",
+            file.display(),
+            raw.mesh.positions.len(),
+            c.scale_mm,
+            output.display()
         );
     }
     Ok(ExitCode::SUCCESS)

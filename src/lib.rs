@@ -6,6 +6,7 @@
 //! - [`synth`]: deterministic synthetic scans with known truth (sample archive, tests, benches).
 //! - [`catalogue`]: the archive folder and its SQLite catalogue (records and SQL only).
 //! - [`import`]: copying originals into an archive and recording finds and scans.
+//! - [`vessel`]: the vessel frame (axis, base), sections, profiles and measurements.
 //! - [`tui`]: the terminal user interface.
 
 pub mod catalogue;
@@ -13,6 +14,7 @@ pub mod import;
 pub mod mesh;
 pub mod synth;
 pub mod tui;
+pub mod vessel;
 
 /// The software version recorded with every derived result.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

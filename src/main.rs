@@ -84,6 +84,28 @@ pub enum Command {
         #[command(flatten)]
         out: Output,
     },
+    /// Principal curvatures of a scan, written as binary PLY.
+    ///
+    /// The output has the input's vertices in the input's order and coordinates (file units),
+    /// its faces, and per-vertex properties: normals nx ny nz, k1 and k2 (1/mm, k1 ≥ k2,
+    /// positive where convex), the principal directions d1x d1y d1z and d2x d2y d2z, and
+    /// `valid` (0 where no estimate was possible). The header comments record the method,
+    /// parameters, sherd's version and the input's sha256.
+    Curvature {
+        /// The scan file.
+        file: PathBuf,
+        /// Smoothing scale in mm (default: twice the mean edge length).
+        #[arg(long, value_name = "MM")]
+        scale_mm: Option<f64>,
+        /// Unit of the file's coordinates (mm, cm, m); guessed from the size when absent.
+        #[arg(long, value_name = "UNIT")]
+        units: Option<String>,
+        /// Output PLY file.
+        #[arg(short = 'o', long = "output", value_name = "OUT.ply")]
+        output: PathBuf,
+        #[command(flatten)]
+        out: Output,
+    },
     /// Check every imported original against its recorded sha256.
     Verify {
         #[command(flatten)]

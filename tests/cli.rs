@@ -612,3 +612,82 @@ fn synth_command_rewrites_the_sample_archive_byte_for_byte() {
         assert!(a == b, "{rel} differs from the shipped sample archive");
     }
 }
+
+#[test]
+fn curvature_command_writes_the_input_vertices_with_k1_k2() {
+    let t = tempfile::tempdir().unwrap();
+    let input = t.path().join("sphere.ply");
+    // R = 50 mm, written in centimetres: the output keeps the file's coordinates
+    let sphere = sherd::synth::icosphere(5.0, 4);
+    write_ply(&input, &sphere);
+    let output = t.path().join("k.ply");
+    let v = ok_json(
+        &[
+            "curvature",
+            input.to_str().unwrap(),
+            "--units",
+            "cm",
+            "-o",
+            output.to_str().unwrap(),
+            "--json",
+        ],
+        t.path(),
+    );
+    assert_eq!(v["units"], "cm");
+    assert_eq!(v["vertices"], sphere.positions.len());
+    let bytes = std::fs::read(&output).unwrap();
+    let end = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .unwrap()
+        + 11;
+    let header = std::str::from_utf8(&bytes[..end]).unwrap();
+    assert!(header.contains("input_sha256"), "{header}");
+    let props: Vec<(&str, usize)> = header
+        .lines()
+        .filter_map(|l| l.strip_prefix("property "))
+        .take_while(|l| !l.starts_with("list"))
+        .map(|l| {
+            let mut it = l.split_whitespace();
+            let ty = it.next().unwrap();
+            let name = it.next().unwrap();
+            (name, if ty == "double" { 8 } else { 4 })
+        })
+        .collect();
+    let stride: usize = props.iter().map(|p| p.1).sum();
+    let offset = |name: &str| {
+        props
+            .iter()
+            .take_while(|p| p.0 != name)
+            .map(|p| p.1)
+            .sum::<usize>()
+    };
+    let (ok1, ok2, ox) = (offset("k1"), offset("k2"), offset("x"));
+    let f32_at = |i: usize, o: usize| {
+        let s = end + i * stride + o;
+        f32::from_le_bytes(bytes[s..s + 4].try_into().unwrap()) as f64
+    };
+    for (i, p) in sphere.positions.iter().enumerate() {
+        let s = end + i * stride + ox;
+        let x = f64::from_le_bytes(bytes[s..s + 8].try_into().unwrap());
+        assert_eq!(x, p.x, "vertex {i} moved");
+        for k in [f32_at(i, ok1), f32_at(i, ok2)] {
+            assert!(
+                (k - 0.02).abs() < 0.02 * 0.02,
+                "vertex {i}: k = {k}, want 1/50 mm"
+            );
+        }
+    }
+    let out = run(
+        &[
+            "curvature",
+            input.to_str().unwrap(),
+            "--scale-mm=-1",
+            "-o",
+            output.to_str().unwrap(),
+        ],
+        t.path(),
+    );
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("scale"));
+}

@@ -4,7 +4,11 @@
 //! into the positions with `u32`. Per-vertex normals, colours and texture coordinates are kept
 //! when the file has them. A point cloud is a `Mesh` with no triangles.
 
+pub mod curvature;
+pub mod holes;
 pub mod io;
+pub mod normals;
+pub mod prepare;
 pub mod stats;
 pub mod topology;
 
