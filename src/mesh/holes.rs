@@ -199,59 +199,65 @@ pub fn triangulate_min_weight(
         return None;
     }
     let idx = |i: usize, k: usize| i * n + k;
+    // Row tables (i, k) and transposed copies (k, i), so that the inner loop over m reads
+    // both sub-solutions (i, m) and (m, k) from contiguous memory.
     let mut weight = vec![Weight::INFEASIBLE; n * n];
+    let mut weight_t = vec![Weight::INFEASIBLE; n * n];
     let mut lambda = vec![usize::MAX; n * n];
     let mut normal = vec![DVec3::ZERO; n * n];
-    for i in 0..n - 1 {
-        weight[idx(i, i + 1)] = Weight {
-            angle: 0.0,
-            area: 0.0,
-        };
-    }
-    // Normal of the triangle on the other side of chord (i, k), i < k.
-    let side = |normal: &[DVec3], lambda: &[usize], i: usize, k: usize| -> Option<DVec3> {
-        if k == i + 1 {
-            outside.get(i).copied().flatten()
-        } else if lambda[idx(i, k)] != usize::MAX {
-            Some(normal[idx(i, k)])
-        } else {
-            None
-        }
+    let mut normal_t = vec![DVec3::ZERO; n * n];
+    let zero = Weight {
+        angle: 0.0,
+        area: 0.0,
     };
+    for i in 0..n - 1 {
+        weight[idx(i, i + 1)] = zero;
+        weight_t[idx(i + 1, i)] = zero;
+    }
+    let outer = |i: usize| outside.get(i).copied().flatten();
     for len in 2..n {
         for i in 0..n - len {
             let k = i + len;
             if !(i == 0 && k == n - 1) && forbidden(i, k) {
                 continue;
             }
+            let top = if i == 0 && k == n - 1 {
+                outer(n - 1)
+            } else {
+                None
+            };
+            let (pi, pk) = (points[i], points[k]);
             let mut best = Weight::INFEASIBLE;
             let mut best_m = usize::MAX;
             let mut best_n = DVec3::ZERO;
             for m in i + 1..k {
-                let (wa, wb) = (weight[idx(i, m)], weight[idx(m, k)]);
+                let (wa, wb) = (weight[idx(i, m)], weight_t[idx(k, m)]);
                 if wa.angle.is_infinite() || wb.angle.is_infinite() {
                     continue;
                 }
                 // Oriented against the polygon: i → k → m.
-                let cr = (points[k] - points[i]).cross(points[m] - points[i]);
-                let nt = cr.normalize_or_zero();
+                let cr = (pk - pi).cross(points[m] - pi);
+                let area = wa.area + wb.area + 0.5 * cr.length();
                 let mut angle = wa.angle.max(wb.angle);
-                if let Some(s) = side(&normal, &lambda, i, m) {
-                    angle = angle.max(dihedral(nt, s));
+                // Prune: cannot beat the best even before the dihedral angles are added.
+                if !(Weight { angle, area }).better_than(best) {
+                    continue;
                 }
-                if let Some(s) = side(&normal, &lambda, m, k) {
-                    angle = angle.max(dihedral(nt, s));
-                }
-                if i == 0
-                    && k == n - 1
-                    && let Some(s) = outside.get(n - 1).copied().flatten()
-                {
-                    angle = angle.max(dihedral(nt, s));
-                }
-                let w = Weight {
-                    angle,
-                    area: wa.area + wb.area + 0.5 * cr.length(),
+                let nt = cr.normalize_or_zero();
+                let left = if m == i + 1 {
+                    outer(i)
+                } else {
+                    Some(normal[idx(i, m)])
                 };
+                let right = if k == m + 1 {
+                    outer(m)
+                } else {
+                    Some(normal_t[idx(k, m)])
+                };
+                for s in [left, right, top].into_iter().flatten() {
+                    angle = angle.max(dihedral(nt, s));
+                }
+                let w = Weight { angle, area };
                 if w.better_than(best) {
                     best = w;
                     best_m = m;
@@ -259,8 +265,10 @@ pub fn triangulate_min_weight(
                 }
             }
             weight[idx(i, k)] = best;
+            weight_t[idx(k, i)] = best;
             lambda[idx(i, k)] = best_m;
             normal[idx(i, k)] = best_n;
+            normal_t[idx(k, i)] = best_n;
         }
     }
     if lambda[idx(0, n - 1)] == usize::MAX {

@@ -11,4 +11,5 @@ pub mod measure;
 pub mod profile;
 pub mod section;
 
+pub use base::{Orientation, orient};
 pub use frame::Frame;
