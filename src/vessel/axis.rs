@@ -412,16 +412,18 @@ fn solve<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> Option<[f64; 
 
 /// Two unit vectors completing `c` to an orthonormal basis (deterministic).
 pub(crate) fn basis(c: DVec3) -> (DVec3, DVec3) {
-    let a = c.abs();
-    let seed = if a.x <= a.y && a.x <= a.z {
-        DVec3::X
-    } else if a.y <= a.z {
-        DVec3::Y
-    } else {
-        DVec3::Z
-    };
-    let t1 = (seed - c * seed.dot(c)).normalize();
-    (t1, c.cross(t1))
+    super::frame::orthonormal_basis(c)
+}
+
+/// Tukey biweight of every sample's residual for the axis `(a, c)`, times its own weight.
+fn robust_weights(samples: &[Sample], a: DVec3, c: DVec3, k: f64) -> Vec<f64> {
+    samples
+        .iter()
+        .map(|s| {
+            let (e, _, rw, _) = resid(s, a, c);
+            s.w * rw * tukey(e, k)
+        })
+        .collect()
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -548,13 +550,7 @@ fn refine(
     let mut sigma = mad_scale(samples, a, c);
     for _ in 0..outer_iters {
         let k = 4.685 * sigma;
-        let weights: Vec<f64> = samples
-            .iter()
-            .map(|s| {
-                let (e, _, rw, _) = resid(s, a, c);
-                s.w * rw * tukey(e, k)
-            })
-            .collect();
+        let weights = robust_weights(samples, a, c, k);
         let cost_of = |a: DVec3, c: DVec3| -> f64 {
             samples
                 .iter()
@@ -882,13 +878,7 @@ pub(crate) fn fit_samples(set: &SampleSet, params: &AxisParams) -> AxisFit {
     // statistics and flags on the smoothed normals (their residual is the shape's, less noise)
     let sigma_s = mad_scale(samples, a, c);
     let k = 4.685 * sigma_s;
-    let weights: Vec<f64> = samples
-        .iter()
-        .map(|s| {
-            let (e, _, rw, _) = resid(s, a, c);
-            s.w * rw * tukey(e, k)
-        })
-        .collect();
+    let weights = robust_weights(samples, a, c, k);
     let wtot: f64 = samples.iter().map(|s| s.w).sum();
     let (mut num, mut den, mut wkeep, mut along) = (0.0, 0.0, 0.0, 0.0);
     let mut bins = [0.0f64; 72];

@@ -4,6 +4,22 @@
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
+/// Two unit vectors completing the unit vector `c` to a right-handed orthonormal basis
+/// `(t1, t2, c)`, chosen deterministically: `t1` is the world axis least aligned with `c`, made
+/// perpendicular to it.
+pub fn orthonormal_basis(c: DVec3) -> (DVec3, DVec3) {
+    let a = c.abs();
+    let seed = if a.x <= a.y && a.x <= a.z {
+        DVec3::X
+    } else if a.y <= a.z {
+        DVec3::Y
+    } else {
+        DVec3::Z
+    };
+    let t1 = (seed - c * seed.dot(c)).normalize();
+    (t1, c.cross(t1))
+}
+
 /// A vessel frame in scan coordinates (millimetres).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Frame {
@@ -20,17 +36,8 @@ impl Frame {
     /// perpendicular to the axis. `None` when the axis has no direction.
     pub fn new(origin: DVec3, axis: DVec3) -> Option<Frame> {
         let axis = axis.try_normalize()?;
-        // the world axis least aligned with `axis`, made perpendicular
-        let a = axis.abs();
-        let seed = if a.x <= a.y && a.x <= a.z {
-            DVec3::X
-        } else if a.y <= a.z {
-            DVec3::Y
-        } else {
-            DVec3::Z
-        };
-        let x = (seed - axis * seed.dot(axis)).try_normalize()?;
-        Some(Frame { origin, axis, x })
+        let (x, _) = orthonormal_basis(axis);
+        x.is_finite().then_some(Frame { origin, axis, x })
     }
 
     /// The frame's y (axis × x).
