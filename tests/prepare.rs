@@ -29,19 +29,15 @@ fn signed_volume(m: &Mesh) -> f64 {
         .sum()
 }
 
-/// A small deterministic generator (SplitMix64).
-struct Rng(u64);
+/// The project's deterministic generator, with the call these tests use.
+struct Rng(sherd::synth::rng::Rng);
 
 impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+    fn new(seed: u64) -> Rng {
+        Rng(sherd::synth::rng::Rng::new(seed))
     }
     fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.uniform()
     }
 }
 
@@ -346,7 +342,7 @@ fn random_flips_are_made_consistent_and_outward() {
         .extend(torus.triangles.iter().map(|t| t.map(|i| i + off)));
     let v_want = signed_volume(&m);
     assert!(v_want > 0.0);
-    let mut rng = Rng(17);
+    let mut rng = Rng::new(17);
     let mut flipped = 0;
     for t in &mut m.triangles {
         if rng.unit() < 0.2 {
@@ -417,7 +413,7 @@ fn triangle_soup_welds_back() {
     assert_eq!(p.report.holes_filled, 0);
 
     // Jittered by up to 1 µm: exact welding leaves the soup, a tolerance welds it.
-    let mut rng = Rng(5);
+    let mut rng = Rng::new(5);
     let mut jit = s.clone();
     for q in &mut jit.positions {
         *q += DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5) * 2e-3;
