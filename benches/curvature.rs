@@ -1,8 +1,10 @@
 //! Principal curvatures on 1M-triangle meshes: a torus (R = 60, r = 20 mm, 1000 × 500 quads)
-//! and a UV sphere (R = 50 mm, 500 × 1000), at the default scale (2 × the mean edge length)
+//! and a UV sphere (R = 50 mm, 500 × 1000), at the default scale (1.5 × the mean edge length)
 //! and at 2 mm.
 //!
-//! `cargo bench --bench curvature`.
+//! `cargo bench --bench curvature` (medians are the figures to quote).
+//! `torus_1m_one_ring` is the pipeline without smoothing, `torus_1m_vertex_normals` its first
+//! stage.
 
 use std::sync::OnceLock;
 

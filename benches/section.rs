@@ -4,7 +4,8 @@
 //! `cargo bench --bench section`. `single_plane_*` is one section through the centre
 //! (`plane_section`: no index; `index_section`: with a prebuilt [`SectionIndex`]);
 //! `axial_planes_100` is 100 planes through the axis with one index (parallel over planes);
-//! `index_build` is the edge map; `profile_*` is [`extract_profile`] with 36 angles.
+//! `axial_pencil_100` the same planes with [`SectionIndex::sections_about_axis`] (triangles
+//! sorted out by angle first); `index_build` is the index with its edge map; `profile_*` is [`extract_profile`] with 36 angles.
 
 use std::sync::OnceLock;
 
@@ -72,7 +73,7 @@ fn index_section_1m(b: Bencher) {
 #[divan::bench(sample_count = 10, sample_size = 1)]
 fn index_build_1m(b: Bencher) {
     let m = sphere();
-    b.bench(|| SectionIndex::new(black_box(m)));
+    b.bench(|| SectionIndex::new(black_box(m)).edge_count());
 }
 
 #[divan::bench(sample_count = 10, sample_size = 1)]
@@ -81,6 +82,14 @@ fn axial_planes_100_1m(b: Bencher) {
     let idx = SectionIndex::new(m);
     let planes = axial_planes(100);
     b.bench(|| idx.sections(black_box(&planes)));
+}
+
+#[divan::bench(sample_count = 10, sample_size = 1)]
+fn axial_pencil_100_1m(b: Bencher) {
+    let m = sphere();
+    let idx = SectionIndex::new(m);
+    let planes = axial_planes(100);
+    b.bench(|| idx.sections_about_axis(DVec3::ZERO, DVec3::Z, black_box(&planes)));
 }
 
 #[divan::bench(sample_count = 10, sample_size = 1)]

@@ -14,6 +14,8 @@ use sherd::import::{self, ImportReport, ImportRequest, Outcome};
 use sherd::mesh::Units;
 use sherd::mesh::io::{self as meshio, LoadOptions};
 use sherd::mesh::stats::MeshStats;
+use sherd::pipeline::{self, MeasurePlan};
+use sherd::vessel::analyze::{self, Analysis, AnalysisParams};
 
 use crate::{Cli, Command, FilterArgs};
 
@@ -42,7 +44,18 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             out,
         } => list(&archive_dir, &filter, &sort, desc, limit, out.json),
         Command::Show { find, out } => show(&archive_dir, &find, out.json),
-        Command::Inspect { file, units, out } => inspect(&file, units.as_deref(), out.json),
+        Command::Inspect {
+            file,
+            units,
+            quick,
+            out,
+        } => inspect(&file, units.as_deref(), quick, out.json),
+        Command::Measure {
+            finds,
+            all,
+            force,
+            out,
+        } => measure(&archive_dir, &finds, all, force, out.json),
         Command::Verify { out } => verify(&archive_dir, out.json),
         Command::Curvature {
             file,
@@ -351,6 +364,7 @@ fn detail_json(d: &FindDetail) -> Value {
             "imported_at": s.imported_at,
         })).collect::<Vec<_>>(),
         "measurements": d.measurements,
+        "analyses": d.analyses,
         "figures": d.figures,
     })
 }
@@ -422,20 +436,38 @@ fn show(archive_dir: &Path, key: &str, json: bool) -> Result<ExitCode> {
     if d.measurements.is_empty() {
         println!("not measured yet");
     }
-    for ms in &d.measurements {
-        let unc = ms
-            .uncertainty
-            .map(|u| format!(" ± {u:.2}"))
-            .unwrap_or_default();
+    let analysis = d.analyses.iter().find(|a| a.kind == pipeline::MEASURE_KIND);
+    if let Some(a) = analysis {
         println!(
-            "  {:<20} {:.2}{unc} {}  ({})",
-            ms.quantity, ms.value, ms.unit, ms.method
+            "measurements ({}, {}; sherd {}, {})",
+            a.result["shape"].as_str().unwrap_or("?").replace('_', " "),
+            a.method,
+            a.software_version,
+            a.created_at
         );
+    }
+    let mut ms: Vec<_> = d.measurements.iter().collect();
+    ms.sort_by_key(|m| analyze::quantity_rank(&m.quantity));
+    for m in ms {
+        println!(
+            "  {:<20} {}",
+            analyze::quantity_label(&m.quantity),
+            analyze::format_measurement(m.value, &m.unit, m.uncertainty)
+        );
+    }
+    if let Some(a) = analysis {
+        for f in a.result["flags"].as_array().into_iter().flatten() {
+            println!(
+                "  flag {}: {}",
+                f["code"].as_str().unwrap_or("?"),
+                f["reason"].as_str().unwrap_or("")
+            );
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
 
-fn inspect(file: &Path, units: Option<&str>, json: bool) -> Result<ExitCode> {
+fn inspect(file: &Path, units: Option<&str>, quick: bool, json: bool) -> Result<ExitCode> {
     let units = parse_units(units)?;
     let scan = meshio::load(file, &LoadOptions { units })?;
     let stats = MeshStats::compute(&scan.mesh);
@@ -444,8 +476,10 @@ fn inspect(file: &Path, units: Option<&str>, json: bool) -> Result<ExitCode> {
     for w in import::scan_warnings(&scan, &stats) {
         eprintln!("{}: warning: {w}", file.display());
     }
+    let params = AnalysisParams::default();
+    let analysis = (!quick).then(|| analyze::analyze(&scan.mesh, &params));
     if json {
-        print_json(&json!({
+        let mut v = json!({
             "file": file.display().to_string(),
             "format": scan.format.as_str(),
             "sha256": scan.sha256,
@@ -463,7 +497,13 @@ fn inspect(file: &Path, units: Option<&str>, json: bool) -> Result<ExitCode> {
             "non_manifold_edges": stats.non_manifold_edges,
             "degenerate_faces": stats.degenerate_faces,
             "mean_edge_mm": stats.mean_edge_mm,
-        }))?;
+        });
+        if let (Some(a), Some(obj)) = (&analysis, v.as_object_mut()) {
+            for (k, val) in analysis_json(a, &params) {
+                obj.insert(k, val);
+            }
+        }
+        print_json(&v)?;
         return Ok(ExitCode::SUCCESS);
     }
     println!("{} ({})", file.display(), scan.format.as_str());
@@ -498,7 +538,245 @@ fn inspect(file: &Path, units: Option<&str>, json: bool) -> Result<ExitCode> {
         println!("  degenerate    {} face(s)", stats.degenerate_faces);
         println!("  mean edge     {:.3} mm", stats.mean_edge_mm);
     }
+    match analysis {
+        None => {}
+        Some(Ok(a)) => print_analysis(&a),
+        Some(Err(e)) => println!("not oriented: {e}"),
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The analysis keys of `inspect --json` and `measure --json`.
+fn analysis_json(
+    a: &Result<Analysis, analyze::AnalyzeError>,
+    params: &AnalysisParams,
+) -> serde_json::Map<String, Value> {
+    let mut m = serde_json::Map::new();
+    match a {
+        Ok(a) => {
+            m.insert("shape".into(), json!(a.shape));
+            m.insert("orientation".into(), json!(a.orientation));
+            m.insert("measurements".into(), json!(a.measurements));
+            m.insert("quantities".into(), json!(a.quantities));
+            m.insert(
+                "profile".into(),
+                match &a.profile {
+                    Some(p) => json!({
+                        "frame": "vessel frame: [r, z] in mm, z = 0 on the base plane, z up the axis",
+                        "outer": p.outer,
+                        "inner": p.inner,
+                        "outer_spread_mm": p.outer_spread_mm,
+                        "inner_spread_mm": p.inner_spread_mm,
+                        "complete": p.complete,
+                        "angular_range_deg": p.angular_range_deg,
+                        "angles": p.angles,
+                    }),
+                    None => Value::Null,
+                },
+            );
+            m.insert("preparation".into(), json!(a.preparation));
+            m.insert("flags".into(), json!(a.flags));
+        }
+        Err(e) => {
+            m.insert("shape".into(), Value::Null);
+            m.insert("orientation".into(), Value::Null);
+            m.insert("measurements".into(), Value::Null);
+            m.insert("quantities".into(), json!([]));
+            m.insert("profile".into(), Value::Null);
+            m.insert("preparation".into(), Value::Null);
+            m.insert(
+                "flags".into(),
+                json!([{"code": "not_oriented", "reason": e.to_string()}]),
+            );
+        }
+    }
+    m.insert(
+        "analysis".into(),
+        json!({
+            "method": analyze::METHOD,
+            "software_version": sherd::VERSION,
+            "parameters": pipeline::measure_parameters(params),
+        }),
+    );
+    m
+}
+
+fn format_quantity(q: &sherd::vessel::analyze::Quantity) -> String {
+    analyze::format_measurement(q.value, &q.unit, q.uncertainty)
+}
+
+fn print_analysis(a: &Analysis) {
+    let o = &a.orientation;
+    println!("orientation ({})", o.method);
+    println!(
+        "  axis          point [{:.2}, {:.2}, {:.2}] mm, direction [{:.5}, {:.5}, {:.5}]",
+        o.axis_point_mm[0],
+        o.axis_point_mm[1],
+        o.axis_point_mm[2],
+        o.axis_direction[0],
+        o.axis_direction[1],
+        o.axis_direction[2]
+    );
+    println!(
+        "  base point    [{:.2}, {:.2}, {:.2}] mm",
+        o.base_point_mm[0], o.base_point_mm[1], o.base_point_mm[2]
+    );
+    if let (Some(c), Some(off)) = (o.axis_confidence_deg, o.axis_offset_confidence_mm) {
+        println!("  confidence    {c:.3}° / {off:.3} mm (90 %)");
+    }
+    println!("shape           {}", json!(a.shape).as_str().unwrap_or("?"));
+    for q in &a.quantities {
+        println!("  {:<34} {}", q.quantity, format_quantity(q));
+    }
+    for f in &a.flags {
+        println!("  flag {}: {}", f.code, f.reason);
+    }
+}
+
+fn measure(
+    archive_dir: &Path,
+    keys: &[String],
+    all: bool,
+    force: bool,
+    json: bool,
+) -> Result<ExitCode> {
+    use rayon::prelude::*;
+    let mut archive = open_archive(archive_dir)?;
+    if keys.is_empty() && !all {
+        bail!("name the finds to measure (ids or inventory numbers), or give --all");
+    }
+    let ids: Vec<i64> = if all {
+        archive.all_find_ids()?
+    } else {
+        keys.iter()
+            .map(|k| archive.resolve(k).map_err(anyhow::Error::from))
+            .collect::<Result<_>>()?
+    };
+    let params = AnalysisParams::default();
+    let tty = std::io::stderr().is_terminal() && !json;
+    let bar = tty.then(|| {
+        let bar = indicatif::ProgressBar::new(ids.len() as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix} [{bar:30}] {pos}/{len} finds, {per_sec}, ETA {eta} {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        bar.set_prefix("measuring");
+        bar
+    });
+    let say = |line: String| match &bar {
+        Some(b) => b.println(line),
+        None if !json => eprintln!("{line}"),
+        None => {}
+    };
+    let mut results: Vec<Value> = Vec::new();
+    let (mut measured, mut current, mut failed, mut no_scan) = (0usize, 0usize, 0usize, 0usize);
+    let chunk = rayon::current_num_threads().max(1);
+    let total = ids.len();
+    let mut done = 0usize;
+    for ids in ids.chunks(chunk) {
+        let mut work = Vec::new();
+        for &id in ids {
+            let inv = archive.find_detail(id)?.meta.inventory_no;
+            match pipeline::plan_measure(&archive, id, &params, force) {
+                Ok(MeasurePlan::Measure { scan, path }) => work.push((id, inv, scan, path)),
+                Ok(MeasurePlan::UpToDate) => {
+                    current += 1;
+                    done += 1;
+                    say(format!("[{done}/{total}] {inv}: up to date"));
+                    results.push(json!({"id": id, "inventory_no": inv, "status": "up_to_date"}));
+                }
+                Ok(MeasurePlan::NoScan) => {
+                    no_scan += 1;
+                    done += 1;
+                    say(format!("[{done}/{total}] {inv}: no scan"));
+                    results.push(json!({"id": id, "inventory_no": inv, "status": "no_scan"}));
+                }
+                Err(e) => {
+                    failed += 1;
+                    done += 1;
+                    say(format!("[{done}/{total}] {inv}: FAILED: {e}"));
+                    results.push(json!({"id": id, "inventory_no": inv, "status": "failed", "error": e.to_string()}));
+                }
+            }
+        }
+        let computed: Vec<_> = work
+            .par_iter()
+            .map(|(_, _, scan, path)| pipeline::compute_measure(scan, path, &params))
+            .collect();
+        for ((id, inv, scan, _), r) in work.into_iter().zip(computed) {
+            done += 1;
+            let stored = r.and_then(|m| {
+                pipeline::store_measure(&mut archive, id, &scan, &m, &params).map(|_| m)
+            });
+            match stored {
+                Ok(m) => {
+                    measured += 1;
+                    say(format!(
+                        "[{done}/{total}] {inv}: {} ({:.1} s)",
+                        headline(&m.analysis),
+                        m.seconds
+                    ));
+                    let mut v = json!({"id": id, "inventory_no": inv, "status": "measured", "seconds": m.seconds});
+                    if let Some(obj) = v.as_object_mut() {
+                        for (k, val) in analysis_json(&Ok(m.analysis), &params) {
+                            obj.insert(k, val);
+                        }
+                    }
+                    results.push(v);
+                }
+                Err(e) => {
+                    failed += 1;
+                    say(format!("[{done}/{total}] {inv}: FAILED: {e}"));
+                    results.push(json!({"id": id, "inventory_no": inv, "status": "failed", "error": e.to_string()}));
+                }
+            }
+            if let Some(b) = &bar {
+                b.set_position(done as u64);
+                b.set_message(inv);
+            }
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    if json {
+        print_json(&json!({
+            "measured": measured,
+            "up_to_date": current,
+            "no_scan": no_scan,
+            "failed": failed,
+            "finds": results,
+        }))?;
+    } else {
+        eprintln!(
+            "{measured} measured, {current} up to date, {no_scan} without scan, {failed} failed"
+        );
+    }
+    Ok(if failed > 0 {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// One line: the shape and the headline values.
+fn headline(a: &Analysis) -> String {
+    let mut parts = vec![json!(a.shape).as_str().unwrap_or("?").replace('_', " ")];
+    for (key, label) in [
+        ("rim_diameter_mm", "rim Ø"),
+        ("max_diameter_mm", "max Ø"),
+        ("height_mm", "height"),
+        ("capacity_ml", "capacity"),
+        ("rim_fraction", "rim fraction"),
+    ] {
+        if let Some(q) = a.quantities.iter().find(|q| q.quantity == key) {
+            parts.push(format!("{label} {}", format_quantity(q)));
+        }
+    }
+    parts.join(", ")
 }
 
 fn verify(archive_dir: &Path, json: bool) -> Result<ExitCode> {
@@ -540,6 +818,8 @@ fn open(dir: &Path) -> Result<ExitCode> {
             manifest.display()
         );
         build_from_manifest(dir, &manifest)?;
+        // measure every find right away, so the first look shows the whole workstation
+        measure(dir, &[], true, false, false)?;
     }
     let archive = open_archive(dir)?;
     let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty());

@@ -7,11 +7,13 @@
 //! - [`catalogue`]: the archive folder and its SQLite catalogue (records and SQL only).
 //! - [`import`]: copying originals into an archive and recording finds and scans.
 //! - [`vessel`]: the vessel frame (axis, base), sections, profiles and measurements.
+//! - [`pipeline`]: one find end to end (measure), results stored with their provenance.
 //! - [`tui`]: the terminal user interface.
 
 pub mod catalogue;
 pub mod import;
 pub mod mesh;
+pub mod pipeline;
 pub mod synth;
 pub mod tui;
 pub mod vessel;

@@ -75,12 +75,37 @@ pub enum Command {
         out: Output,
     },
     /// Read one scan file without any archive and report what it holds.
+    ///
+    /// Besides the file's statistics: the orientation (axis, base plane, up), the profile and
+    /// the measurements, each with its unit, uncertainty and method; what cannot be measured
+    /// is null with the reason in `flags`.
     Inspect {
         /// The scan file (PLY, OBJ, STL).
         file: PathBuf,
         /// Unit of the file's coordinates (mm, cm, m); guessed from the size when absent.
         #[arg(long, value_name = "UNIT")]
         units: Option<String>,
+        /// Only read the file and its statistics (no orientation, profile or measurements).
+        #[arg(long)]
+        quick: bool,
+        #[command(flatten)]
+        out: Output,
+    },
+    /// Measure finds of the archive: orientation, profile and every measurement, stored with
+    /// their provenance (method, parameters, version, the original's sha256).
+    ///
+    /// A find whose stored result is up to date (same method, parameters, version and scan)
+    /// is skipped unless --force is given. Each find is stored in its own transaction; a find
+    /// that fails is reported and the others go on (exit code 1 when any failed).
+    Measure {
+        /// Ids or inventory numbers of the finds.
+        finds: Vec<String>,
+        /// Measure every find of the archive.
+        #[arg(long, conflicts_with = "finds")]
+        all: bool,
+        /// Measure again even when the stored result is up to date.
+        #[arg(long)]
+        force: bool,
         #[command(flatten)]
         out: Output,
     },

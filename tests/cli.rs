@@ -74,7 +74,10 @@ fn inspect_json_has_exactly_the_documented_keys_and_true_values() {
     // radius 0.05 m, height 0.1 m: guessed as metres
     let mesh = prism(64, 0.05, 0.1);
     write_ply(&p, &mesh);
-    let v = ok_json(&["inspect", p.to_str().unwrap(), "--json"], t.path());
+    let v = ok_json(
+        &["inspect", p.to_str().unwrap(), "--quick", "--json"],
+        t.path(),
+    );
     let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
     keys.sort_unstable();
     let mut want = vec![
@@ -119,6 +122,37 @@ fn inspect_json_has_exactly_the_documented_keys_and_true_values() {
     assert!((got - vol).abs() < 1e-6 * vol, "{got} vs {vol}");
     let zmax = v["bbox_max_mm"][2].as_f64().unwrap();
     assert!((zmax - 100.0).abs() < 1e-9);
+    // without --quick: the orientation, measurements and profile are added
+    let full = ok_json(&["inspect", p.to_str().unwrap(), "--json"], t.path());
+    let mut keys: Vec<&str> = full
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(|k| k.as_str())
+        .collect();
+    keys.sort_unstable();
+    let mut more = want.clone();
+    more.extend([
+        "shape",
+        "orientation",
+        "measurements",
+        "quantities",
+        "profile",
+        "preparation",
+        "flags",
+        "analysis",
+    ]);
+    more.sort_unstable();
+    assert_eq!(keys, more);
+    // a closed prism along z: the axis is z, the base at z = 0, the height 100 mm
+    let o = &full["orientation"];
+    assert!(o["axis_direction"][2].as_f64().unwrap() > 0.9999, "{o}");
+    assert!(o["base_point_mm"][2].as_f64().unwrap().abs() < 1e-3, "{o}");
+    let m = &full["measurements"];
+    assert!(
+        (m["height_mm"].as_f64().unwrap() - 100.0).abs() < 1e-3,
+        "{m}"
+    );
     // explicit units override the guess
     let v = ok_json(
         &["inspect", p.to_str().unwrap(), "--units", "cm", "--json"],
@@ -409,6 +443,103 @@ fn the_sample_archive_builds_into_a_full_catalogue() {
         .filter_map(|f| f["object_type"].as_str().map(str::to_string))
         .collect();
     assert!(types.len() >= 6, "{types:?}");
+}
+
+/// `sherd measure` on the built sample archive: every find measured and stored with its
+/// provenance, a second run skips them all, values match the recorded truth, and `show`
+/// reports them.
+#[test]
+fn measure_stores_results_with_provenance_and_skips_up_to_date_finds() {
+    let t = tempfile::tempdir().unwrap();
+    let sample = repo().join("sample-archive");
+    let arch = t.path().join("arch");
+    let a = arch.to_str().unwrap();
+    ok_json(&["init", a, "--json"], t.path());
+    let manifest = sample.join("manifest.csv");
+    ok_json(
+        &[
+            "--archive",
+            a,
+            "import",
+            "--manifest",
+            manifest.to_str().unwrap(),
+            "--json",
+        ],
+        t.path(),
+    );
+    let v = ok_json(&["--archive", a, "measure", "--all", "--json"], t.path());
+    assert_eq!(v["failed"], 0, "{v:#}");
+    assert_eq!(v["measured"], 12);
+    let finds = v["finds"].as_array().unwrap();
+    let g3 = finds
+        .iter()
+        .find(|f| f["inventory_no"] == "KBS-G3-1")
+        .unwrap();
+    let truth: Value =
+        serde_json::from_slice(&std::fs::read(sample.join("truth/KBS-G3-1.json")).unwrap())
+            .unwrap();
+    let rim = g3["measurements"]["rim_diameter_mm"].as_f64().unwrap();
+    let want = truth["rim_diameter_mm"].as_f64().unwrap();
+    assert!((rim - want).abs() < 0.5, "{rim} vs {want}");
+    assert_eq!(g3["shape"], "complete_vessel");
+    // the second run finds everything up to date
+    let v = ok_json(&["--archive", a, "measure", "--all", "--json"], t.path());
+    assert_eq!(v["measured"], 0);
+    assert_eq!(v["up_to_date"], 12);
+    // stored with provenance
+    let d = ok_json(&["--archive", a, "show", "KBS-G3-1", "--json"], t.path());
+    let ms = d["measurements"].as_array().unwrap();
+    let rim_row = ms
+        .iter()
+        .find(|m| m["quantity"] == "rim_diameter_mm")
+        .unwrap();
+    assert_eq!(rim_row["unit"], "mm");
+    assert_eq!(rim_row["software_version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(rim_row["input_sha256"], d["scans"][0]["sha256"]);
+    assert!(rim_row["uncertainty"].as_f64().is_some());
+    assert!(
+        rim_row["parameters"]["profile"]["angles"]
+            .as_u64()
+            .is_some()
+    );
+    let an = &d["analyses"][0];
+    assert_eq!(an["kind"], "measure");
+    assert!(an["result"]["orientation"]["axis_direction"].is_array());
+    assert_eq!(d["state"], "measured");
+    // --force measures again; a find that does not exist is an error naming it
+    let v = ok_json(
+        &["--archive", a, "measure", "KBS-G3-1", "--force", "--json"],
+        t.path(),
+    );
+    assert_eq!(v["measured"], 1);
+    let out = run(&["--archive", a, "measure", "NO-SUCH-FIND"], t.path());
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("NO-SUCH-FIND"));
+    // a modified original is reported, not measured, and the rest goes on
+    let scan = d["scans"][0]["file"].as_str().unwrap();
+    let path = arch.join(scan);
+    let mut perm = std::fs::metadata(&path).unwrap().permissions();
+    #[allow(clippy::permissions_set_readonly_false)]
+    perm.set_readonly(false);
+    std::fs::set_permissions(&path, perm).unwrap();
+    let mut bytes = std::fs::read(&path).unwrap();
+    // the lowest mantissa byte of the first vertex coordinate: still a valid file
+    let header = b"end_header\n";
+    let at = bytes
+        .windows(header.len())
+        .position(|w| w == header)
+        .unwrap()
+        + header.len();
+    bytes[at] ^= 1;
+    std::fs::write(&path, bytes).unwrap();
+    let out = run(
+        &["--archive", a, "measure", "KBS-G3-1", "KBS-G5-1", "--force"],
+        t.path(),
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("sha256"), "{err}");
+    assert!(err.contains("1 measured"), "{err}");
 }
 
 /// `../shared/data`, or `None` with a notice when it is absent (a user's clone). With `CI`

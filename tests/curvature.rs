@@ -305,14 +305,43 @@ fn errors_and_empty_meshes() {
 fn independent_of_thread_count() {
     let mut mesh = torus(60.0, 20.0, 200, 80);
     add_normal_noise(&mut mesh, 0.05, 3);
-    let run = |threads: usize| {
+    let run = |threads: usize, scale: Option<f64>| {
         let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
             Ok(p) => p,
             Err(e) => panic!("{e}"),
         };
-        pool.install(|| curv(&mesh, Some(3.0)))
+        pool.install(|| curv(&mesh, scale))
     };
-    let one = run(1);
-    assert_eq!(one, run(2));
-    assert_eq!(one, run(3));
+    // The default scale (no normal smoothing) and a larger one (normals smoothed too).
+    for scale in [None, Some(3.0), Some(8.0)] {
+        let one = run(1, scale);
+        assert_eq!(one, run(2, scale));
+        assert_eq!(one, run(3, scale));
+    }
+}
+
+#[test]
+fn continuous_in_the_scale_and_smoothing_reduces_noise() {
+    let r = 50.0;
+    let mut mesh = icosphere(r, 6);
+    add_normal_noise(&mut mesh, 0.05, 11);
+    // The number of diffusion steps is fractional: nearby scales give nearby results.
+    let a = curv(&mesh, Some(2.0));
+    let b = curv(&mesh, Some(2.0 + 1e-9));
+    let worst =
+        a.k1.iter()
+            .zip(&b.k1)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+    assert!(worst * r < 1e-6, "jump {worst}");
+    // The error falls with the scale (noise dominated here).
+    let errors: Vec<f64> = [1.0, 2.0, 4.0]
+        .iter()
+        .map(|&s| {
+            let (e1, e2) = sphere_errors(&curv(&mesh, Some(s)), r);
+            e1.max(e2)
+        })
+        .collect();
+    eprintln!("noisy icosphere level 6, scales 1, 2, 4 mm: RMS rel {errors:.3?}");
+    assert!(errors[0] > errors[1] && errors[1] > errors[2]);
 }

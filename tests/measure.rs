@@ -70,6 +70,19 @@ fn vessel_measurements_match_the_truth() {
             f("base_diameter_mm"),
             1e-5,
         );
+        assert_eq!(
+            m.base_inner_diameter_mm.is_some(),
+            t["base_inner_diameter_mm"].is_number(),
+            "{inv}: ring foot"
+        );
+        if let Some(bi) = t["base_inner_diameter_mm"].as_f64() {
+            close(
+                "ring foot inner",
+                m.base_inner_diameter_mm.unwrap(),
+                bi,
+                1e-5,
+            );
+        }
         let cap = f("capacity_ml");
         close("capacity", m.capacity_ml.unwrap(), cap, 1e-6 * cap);
         match t["neck_diameter_mm"].as_f64() {

@@ -180,29 +180,63 @@ fn sample_archive() {
         let up = o.frame.axis.dot(td) > 0.0;
         let db = o.base_point - DVec3::from_array(truth.axis_point_mm);
         let (base, base_h) = (db.length(), db.dot(td));
+        // the support property: how far the lowest scan point lies below the base plane
+        let below = mesh
+            .positions
+            .iter()
+            .map(|p| o.frame.to_local(*p).z)
+            .fold(f64::INFINITY, f64::min);
         eprintln!(
-            "{} ({}, {} triangles, {secs:.2} s): angle {ang:.4}° offset {off:.3} mm up {up} \
-             base point {base:.3} mm (height {base_h:.3} mm) conf {:.3}° {:.3} mm flags {:?}",
+            "{} ({}, {} triangles, {secs:.2} s): angle {ang:.4}° offset {off:.3} mm up {up} ({:?}) \
+             base point {base:.3} mm (height {base_h:.3} mm, {:?} vs {:?}, tilt {:.3}°, lowest \
+             point {below:.3} mm) conf {:.3}° {:.3} mm flags {:?}",
             truth.inventory_no.as_deref().unwrap_or("?"),
             truth.kind,
             mesh.triangles.len(),
+            o.up_cue,
+            o.base_kind,
+            truth.base_type,
+            o.base_tilt_deg,
             o.axis.confidence_deg,
             o.axis.offset_confidence_mm,
             o.flags
         );
+        let kind_name = serde_json::to_value(o.base_kind).expect("kind");
+        // every find stands on its base plane: nothing below it beyond the noise (σ ≤ 0.04 mm)
+        assert!(below > -0.2, "{below}");
         // the archive finds are slightly asymmetric (lean up to 0.5 mm at the rim): their
         // axis is a best fit, not the generator's axis
         match truth.kind.as_str() {
             "vessel" => {
                 assert!(up, "up");
                 assert!(ang < 0.2 && off < 0.3, "{ang} {off}");
-                assert!(base_h.abs() < 0.05, "base height {base_h}");
+                // the base plane is ⟂ the fitted axis and touches the base where it is
+                // lowest: off the true plane by at most the base radius times the axis error
+                let r_base = 0.5 * truth.base_diameter_mm.unwrap_or(0.0);
+                let lim = 0.05 + r_base * ang.to_radians().tan();
+                assert!(base_h.abs() < lim, "base height {base_h} (limit {lim})");
+                assert_eq!(kind_name.as_str(), truth.base_type.as_deref(), "base kind");
             }
             "sherd" => {
                 assert!(up, "up");
                 assert!(ang < 0.5 && off < 0.5, "{ang} {off}");
+                let has_base = truth.sherd.as_ref().is_some_and(|s| s.z_min_mm < 0.0);
+                assert_eq!(
+                    o.flags.contains(&OrientFlag::BaseSherd),
+                    has_base,
+                    "base_sherd"
+                );
+                if has_base {
+                    assert_eq!(kind_name.as_str(), truth.base_type.as_deref(), "base kind");
+                }
             }
-            _ => assert!(ang < 0.5, "{ang}"),
+            _ => {
+                // a spindle whorl: it stands on its wider flat end (the carination is
+                // below the middle, the decorated cone on top)
+                assert!(ang < 0.5, "{ang}");
+                assert!(up, "whorl up");
+                assert!(base_h.abs() < 0.05, "whorl base height {base_h}");
+            }
         }
     }
 }
@@ -283,4 +317,49 @@ fn deterministic() {
     let a = fit_axis(&s.mesh, &AxisParams::default()).expect("fit");
     let b = fit_axis(&s.mesh, &AxisParams::default()).expect("fit");
     assert_eq!(a, b);
+}
+
+/// Timing of `orient` on a 1M-triangle vessel (release: `cargo test --release --test orient
+/// -- --ignored --nocapture`; the bench is `benches/orient.rs`).
+#[test]
+#[ignore]
+fn timing_one_million_triangles() {
+    let spec = VesselSpec {
+        resolution: synth::Resolution {
+            edge_mm: 0.47,
+            fine_edge_mm: 0.47,
+            chord_tolerance_mm: 0.01,
+        },
+        realism: realism(0.03),
+        ..VesselSpec::test_pot()
+    };
+    let t0 = std::time::Instant::now();
+    let s = synth::vessel(&spec, 3).expect("vessel");
+    eprintln!(
+        "built {} triangles in {:.2} s",
+        s.mesh.triangles.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    for _ in 0..3 {
+        let t0 = std::time::Instant::now();
+        let o = orient(&s.mesh, &OrientParams::default()).expect("orient");
+        let (ang, off, up, base) = check_vessel_with(&s, &o);
+        eprintln!(
+            "orient {:.3} s: angle {ang:.4}° offset {off:.4} mm up {up} base {base:.4} mm",
+            t0.elapsed().as_secs_f64()
+        );
+    }
+}
+
+fn check_vessel_with(s: &Synthetic, o: &sherd::vessel::Orientation) -> (f64, f64, bool, f64) {
+    let (ang, off) = axis_error(
+        o.axis.point,
+        o.axis.direction,
+        &s.truth,
+        s.truth.height_mm / 2.0,
+    );
+    let td = DVec3::from_array(s.truth.axis_direction);
+    let up_ok = o.frame.axis.dot(td) > 0.0;
+    let base = (o.base_point - DVec3::from_array(s.truth.axis_point_mm)).length();
+    (ang, off, up_ok, base)
 }

@@ -141,14 +141,23 @@ fn tui_in_tmux_open_search_help_quit() {
 
     // first use: the catalogue is built, then the list shows every find
     let screen = s.wait_for("the finds list", 120, |p| {
-        p.contains(&invs[0]) && p.contains(&format!("{} finds", invs.len()))
+        p.contains(&invs[0])
+            && p.contains(&format!("{} finds  sort", invs.len()))
+            && p.contains("Detail")
     });
     assert!(arch.join("catalogue.sqlite").is_file());
     assert!(screen.contains("Finds"), "{screen}");
     assert!(screen.contains("Detail"), "{screen}");
-    // the detail pane shows the first find's metadata and its scan
-    assert!(screen.contains("Scan"), "{screen}");
-    assert!(screen.contains("Units"), "{screen}");
+    // the first use measured every find: the detail pane shows the first find's measurements
+    // with units and uncertainty
+    assert!(screen.contains("Measurements"), "{screen}");
+    assert!(
+        screen
+            .lines()
+            .any(|l| l.contains("Height") && l.contains(" ± ") && l.contains(" mm")),
+        "{screen}"
+    );
+    assert!(!screen.contains("not measured yet"), "{screen}");
 
     // move down: the detail follows the cursor
     s.keys(&["j"]);
@@ -200,6 +209,10 @@ fn tui_in_tmux_open_search_help_quit() {
         !screen.contains("┏ Finds"),
         "the terminal was not restored:\n{screen}"
     );
-    let built = format!("catalogue built: {} finds imported, 0 failed", invs.len());
-    assert!(screen.contains(&built), "{screen}");
+    // what the first use did stays on the terminal after the TUI: every find measured
+    let measured = format!(
+        "{} measured, 0 up to date, 0 without scan, 0 failed",
+        invs.len()
+    );
+    assert!(screen.contains(&measured), "{screen}");
 }

@@ -445,7 +445,7 @@ fn measurements_are_listed() {
         .execute(
             "INSERT INTO measurements (find_id, quantity, value, unit, uncertainty, method,
                                        software_version, input_sha256)
-             SELECT id, 'rim_diameter', 182.44, 'mm', 0.3, 'circle fit', 'test', 'x'
+             SELECT id, 'rim_diameter_mm', 182.44, 'mm', 0.3, 'circle fit', 'test', 'x'
                FROM finds WHERE inventory_no = 'TR-2023-0001'",
             [],
         )
@@ -453,10 +453,7 @@ fn measurements_are_listed() {
     let app = app_with(a, 120, 40, false);
     let text = screen(&draw(&app));
     assert!(text.contains("TR-2023-0001  measured"), "{text}");
-    assert!(
-        text.contains("rim_diame… 182.4 mm ± 0.3  circle fit"),
-        "{text}"
-    );
+    assert!(text.contains("Rim diameter     182.44 ± 0.30 mm"), "{text}");
     assert!(!text.contains("not measured yet"));
 }
 

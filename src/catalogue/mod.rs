@@ -15,7 +15,8 @@ mod store;
 
 pub use records::*;
 pub use store::{
-    Archive, Change, FindColumn, NewScan, insert_scan, upsert_find, upsert_find_change,
+    Archive, Change, FindColumn, NewAnalysis, NewMeasurement, NewProfile, NewScan, insert_scan,
+    replace_analysis, upsert_find, upsert_find_change,
 };
 
 use std::path::PathBuf;
@@ -46,6 +47,11 @@ pub const MIGRATIONS: &[Migration] = &[
         version: 2,
         name: "0002_list_indexes_and_history",
         sql: include_str!("../../schema/0002_list_indexes_and_history.sql"),
+    },
+    Migration {
+        version: 3,
+        name: "0003_analyses",
+        sql: include_str!("../../schema/0003_analyses.sql"),
     },
 ];
 

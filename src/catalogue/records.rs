@@ -115,6 +115,21 @@ pub struct Measurement {
     pub created_at: String,
 }
 
+/// A stored analysis of a find (for example `measure`): the whole result with its provenance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AnalysisRecord {
+    pub id: i64,
+    pub scan_id: Option<i64>,
+    pub kind: String,
+    pub method: String,
+    pub parameters: serde_json::Value,
+    pub result: serde_json::Value,
+    pub software_version: String,
+    pub input_sha256: String,
+    pub seconds: Option<f64>,
+    pub created_at: String,
+}
+
 /// A figure file recorded in the catalogue.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FigureRecord {
@@ -139,6 +154,8 @@ pub struct FindDetail {
     /// Scans of the find, the current (latest) one first.
     pub scans: Vec<ScanRecord>,
     pub measurements: Vec<Measurement>,
+    /// The stored analyses (orientation, flags, ...), by kind.
+    pub analyses: Vec<AnalysisRecord>,
     pub figures: Vec<FigureRecord>,
     pub type_name: Option<String>,
     pub state: FindState,

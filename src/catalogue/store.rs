@@ -47,6 +47,140 @@ pub struct NewScan {
 
 use super::list::{self, STATE_SQL, state_from_code};
 
+/// A measured value to store with an analysis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewMeasurement {
+    pub quantity: String,
+    pub value: f64,
+    pub unit: String,
+    pub uncertainty: Option<f64>,
+    pub method: String,
+}
+
+/// A profile polyline to store with an analysis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewProfile {
+    /// `outer`, `inner`, `section`, `drawn`, `completed`.
+    pub kind: String,
+    /// The frame the points are in (JSON).
+    pub frame: serde_json::Value,
+    /// `[r, z]` in mm.
+    pub points: Vec<[f64; 2]>,
+    /// Per point: reconstructed (not scanned) geometry.
+    pub reconstructed: Vec<bool>,
+}
+
+/// An analysis result with its provenance (see [`replace_analysis`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewAnalysis {
+    pub scan_id: Option<i64>,
+    pub kind: String,
+    pub method: String,
+    pub parameters: serde_json::Value,
+    pub result: serde_json::Value,
+    pub software_version: String,
+    pub input_sha256: String,
+    pub seconds: Option<f64>,
+    pub measurements: Vec<NewMeasurement>,
+    pub profiles: Vec<NewProfile>,
+}
+
+/// Store an analysis of a find, replacing the previous one of the same kind together with
+/// the measurements and profiles it produced. Call inside a transaction: either the whole
+/// new result is stored or nothing changes.
+pub fn replace_analysis(tx: &Transaction<'_>, find_id: i64, a: &NewAnalysis) -> Result<i64> {
+    let err = |source| CatalogueError::Sqlite {
+        path: PathBuf::from(CATALOGUE_FILE),
+        source,
+    };
+    let params_json = a.parameters.to_string();
+    tx.execute(
+        "DELETE FROM analyses WHERE find_id = ?1 AND kind = ?2",
+        params![find_id, a.kind],
+    )
+    .map_err(err)?;
+    tx.execute(
+        "INSERT INTO analyses (find_id, scan_id, kind, method, parameters, result,
+                               software_version, input_sha256, seconds)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
+        params![
+            find_id,
+            a.scan_id,
+            a.kind,
+            a.method,
+            params_json,
+            a.result.to_string(),
+            a.software_version,
+            a.input_sha256,
+            a.seconds,
+        ],
+    )
+    .map_err(err)?;
+    let id = tx.last_insert_rowid();
+    let mut st = tx
+        .prepare(
+            "INSERT INTO measurements (find_id, scan_id, quantity, value, unit, uncertainty,
+                                       method, parameters, software_version, input_sha256,
+                                       analysis_id)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
+        )
+        .map_err(err)?;
+    for m in &a.measurements {
+        if !m.value.is_finite() {
+            continue;
+        }
+        st.execute(params![
+            find_id,
+            a.scan_id,
+            m.quantity,
+            m.value,
+            m.unit,
+            m.uncertainty.filter(|u| u.is_finite()),
+            m.method,
+            params_json,
+            a.software_version,
+            a.input_sha256,
+            id,
+        ])
+        .map_err(err)?;
+    }
+    let mut st = tx
+        .prepare(
+            "INSERT INTO profiles (find_id, scan_id, kind, frame, points, reconstructed, method,
+                                   parameters, software_version, input_sha256, analysis_id)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
+        )
+        .map_err(err)?;
+    for p in &a.profiles {
+        let pts: Vec<[f64; 2]> = p
+            .points
+            .iter()
+            .copied()
+            .filter(|q| q[0].is_finite() && q[1].is_finite())
+            .collect();
+        st.execute(params![
+            find_id,
+            a.scan_id,
+            p.kind,
+            p.frame.to_string(),
+            serde_json::Value::from(
+                pts.iter()
+                    .map(|q| serde_json::json!([q[0], q[1]]))
+                    .collect::<Vec<_>>()
+            )
+            .to_string(),
+            serde_json::Value::from(p.reconstructed.clone()).to_string(),
+            a.method,
+            params_json,
+            a.software_version,
+            a.input_sha256,
+            id,
+        ])
+        .map_err(err)?;
+    }
+    Ok(id)
+}
+
 /// Create an archive's folders (the folder itself, `scans/`, `figures/`).
 fn create_layout(dir: &Path) -> Result<()> {
     for sub in [
@@ -379,6 +513,7 @@ impl Archive {
             .map_err(&err)?
             .collect::<std::result::Result<Vec<_>, _>>()
             .map_err(&err)?;
+        let analyses = self.analyses_of(id)?;
         let mut st = self
             .conn
             .prepare(
@@ -420,10 +555,80 @@ impl Archive {
             updated_at,
             scans,
             measurements,
+            analyses,
             figures,
             type_name,
             state: state_from_code(state),
         })
+    }
+
+    /// The stored analyses of a find, by kind.
+    pub fn analyses_of(&self, find_id: i64) -> Result<Vec<AnalysisRecord>> {
+        let err = self.sql_err();
+        let mut st = self
+            .conn
+            .prepare(
+                "SELECT id, scan_id, kind, method, parameters, result, software_version,
+                        input_sha256, seconds, created_at
+                   FROM analyses WHERE find_id = ?1 ORDER BY kind",
+            )
+            .map_err(&err)?;
+        st.query_map([find_id], |r| {
+            Ok(AnalysisRecord {
+                id: r.get(0)?,
+                scan_id: r.get(1)?,
+                kind: r.get(2)?,
+                method: r.get(3)?,
+                parameters: parse_json(&r.get::<_, String>(4)?),
+                result: parse_json(&r.get::<_, String>(5)?),
+                software_version: r.get(6)?,
+                input_sha256: r.get(7)?,
+                seconds: r.get(8)?,
+                created_at: r.get(9)?,
+            })
+        })
+        .map_err(&err)?
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(&err)
+    }
+
+    /// Provenance of a find's stored analysis of `kind`: (method, parameters JSON text,
+    /// software version, input sha256), to tell whether it is up to date.
+    pub fn analysis_provenance(
+        &self,
+        find_id: i64,
+        kind: &str,
+    ) -> Result<Option<(String, serde_json::Value, String, String)>> {
+        let err = self.sql_err();
+        self.conn
+            .query_row(
+                "SELECT method, parameters, software_version, input_sha256
+                   FROM analyses WHERE find_id = ?1 AND kind = ?2",
+                params![find_id, kind],
+                |r| {
+                    Ok((
+                        r.get::<_, String>(0)?,
+                        parse_json(&r.get::<_, String>(1)?),
+                        r.get::<_, String>(2)?,
+                        r.get::<_, String>(3)?,
+                    ))
+                },
+            )
+            .optional()
+            .map_err(&err)
+    }
+
+    /// Ids of all finds in inventory order.
+    pub fn all_find_ids(&self) -> Result<Vec<i64>> {
+        let err = self.sql_err();
+        let mut st = self
+            .conn
+            .prepare("SELECT id FROM finds ORDER BY inventory_sort, id")
+            .map_err(&err)?;
+        st.query_map([], |r| r.get(0))
+            .map_err(&err)?
+            .collect::<std::result::Result<Vec<_>, _>>()
+            .map_err(&err)
     }
 
     /// Scans of a find, the latest first.

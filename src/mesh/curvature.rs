@@ -1,12 +1,13 @@
 //! Per-vertex principal curvatures and directions, smoothed at a physical scale (mm).
 //!
 //! # Method
-//! Rusinkiewicz (2004, "Estimating curvatures and their derivatives on triangle meshes") with
-//! Gaussian diffusion of normals and tensors in the manner of trimesh2, every scale in mm:
+//! Rusinkiewicz (2004, "Estimating curvatures and their derivatives on triangle meshes"), with
+//! the smoothing done by diffusion over the mesh edges to a Gaussian of standard deviation σ
+//! (mm):
 //!
 //! 1. Vertex normals with the weights of Max (1999) ([`super::normals::vertex_normals`]).
-//! 2. If the smoothing scale σ exceeds the mean edge length, the normals are smoothed: each
-//!    becomes the normalised weighted sum of the normals in its neighbourhood (below).
+//! 2. If σ exceeds [`NORMAL_SMOOTHING_EDGES`] × the mean edge length, the normals are
+//!    diffused to σ (below) and normalised.
 //! 3. Every vertex gets an orthonormal tangent frame (u, w) ⟂ n.
 //! 4. Per face, the second fundamental form `II = [[a, b], [b, c]]` in the face frame
 //!    (t = first edge, b = n_f × t) is the least-squares solution of `II·(e·t, e·b) =
@@ -16,25 +17,45 @@
 //! 5. Each face tensor is re-expressed in the frames of its corners (the vertex frame is first
 //!    rotated into the face plane by the minimal rotation taking n_v to n_f) and averaged with
 //!    the mixed Voronoi corner areas of Meyer et al. (2003) as weights.
-//! 6. The per-vertex tensors are smoothed: vertex v takes the weighted mean of the tensors of
-//!    its neighbourhood, each re-expressed in v's frame the same way.
+//! 6. If σ > 0 the per-vertex tensors are diffused to σ, carried between neighbouring frames
+//!    by the minimal rotation of the tangent planes (a connection on the tensor field).
 //! 7. The 2×2 tensor is diagonalised in closed form: k1 ≥ k2 with unit directions d1 ⟂ d2 in
 //!    the tangent plane.
 //!
-//! The **neighbourhood** of v is the set of vertices reachable from v over mesh edges without
-//! leaving the ball of radius 2σ about v (a breadth-first search over the vertex adjacency,
-//! so the other side of a thin wall is not included). A neighbour at distance d has weight
-//! `(exp(−d²/2σ²) − exp(−2)) · A · max(0, n_v·n)`: a Gaussian shifted to reach zero at the cut
-//! (no jump, so results are continuous in the positions), times the neighbour's mixed area A,
-//! times the agreement of the normals (no averaging across sharp rims).
-//! (`exp` is evaluated by a fixed polynomial, 3e-6 relative.) The neighbourhoods found for
-//! the normal pass are kept for the tensor pass when they fit in 40 M entries (160 MB);
-//! otherwise they are searched again. The cost grows like (σ / mean edge)².
+//! **Diffusion.** One step replaces the value at v by a weighted mean over v and its
+//! one-ring. A neighbour j has the weight `cot_vj · max(0, n_v·n_j)`: the cotangent weight
+//! `(cot α + cot β)/2` of the edge (clamped at 0), whose steps have no mean drift in the
+//! tangent plane (linear precision) and an isotropic spread, so the smoothing neither shifts
+//! features nor depends much on the triangulation; the normal term keeps the average from
+//! crossing sharp rims, and the averaging only ever follows mesh edges (never to the other
+//! side of a thin wall). v itself has the mean weight of its neighbours. Such a step is a
+//! random-walk step whose mean squared length `s` (mm², the area-weighted mean over the
+//! mesh) is measured from the weights; `t = 2σ²/s` steps (the fractional rest as a last
+//! partial step, so the result is continuous in σ and in the positions) spread a value like
+//! a Gaussian of standard deviation σ per tangent axis. The steps are gathers over flat CSR
+//! arrays, one set per fixed block of vertices (u32 neighbours, zero weights dropped,
+//! precomputed normalised weights and, for tensors, the transport between neighbouring frames
+//! as a unit complex factor `e^{−2iφ}` on the deviator `((a − c)/2, b)`; the mean `(a + c)/2`
+//! is invariant), parallel over the blocks, double-buffered, no allocation per step. The cost is O(t · edges)
+//! with t ≈ 3.5 (σ / mean edge)²: about 8 steps at the default scale, about 100 at 2 mm on
+//! a 1M-triangle torus with 0.36 mm edges. There is no neighbourhood search.
 //!
-//! The default σ is [`DEFAULT_SCALE_EDGES`] = 2 × the mean edge length: enough to average
-//! out the one-ring discretisation error, small enough to keep the smoothing bias well below
-//! 1 % on clean meshes. For noisy scans give the scale explicitly (1–3 mm for body
-//! curvature).
+//! **Memory.** The one-ring adjacency is never stored: a single parallel pass over blocks of
+//! vertices walks the faces around each vertex, recomputes the corner areas and cotangents of
+//! those faces (cheaper than storing them), and produces the border flags, the per-vertex
+//! tensors and the diffusion weights of its block. Per face only the normal and the form
+//! `[a, b, c]` are stored (the face tangent is recomputed from the positions); per vertex
+//! only the first tangent of the frame (the second is `n × u`).
+//!
+//! The default σ is [`DEFAULT_SCALE_EDGES`] = 1.5 × the mean edge length. It is the same amount
+//! of smoothing as the earlier default: a Gaussian of σ = 2 × the mean edge, truncated at 2σ
+//! and shifted to zero there, has the variance 0.545 σ², that is a standard deviation of
+//! 1.48 × the mean edge. That is enough to average out the one-ring discretisation error of a
+//! clean mesh (torus at 200k triangles: 0.03 % / 0.06 % RMS), and far below any smoothing
+//! bias.
+//! Normals are smoothed only above [`NORMAL_SMOOTHING_EDGES`] × the mean edge (= the default
+//! scale), that is for the explicit, noise-suppressing scales (1–3 mm for the body curvature
+//! of scans); at the default scale the one-ring normals are kept (exact on a sphere).
 //!
 //! # Conventions
 //! Positive curvature is convex with outward normals: a sphere of radius R with triangles
@@ -49,8 +70,6 @@
 //! vertices or faces with rayon, each sum in a fixed order: the result is bit-for-bit the same
 //! for any number of threads.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -60,16 +79,20 @@ use super::Mesh;
 use super::normals::{Csr, normals_from};
 
 /// The default smoothing scale σ as a multiple of the mean edge length.
-pub const DEFAULT_SCALE_EDGES: f64 = 2.0;
+pub const DEFAULT_SCALE_EDGES: f64 = 1.5;
+
+/// Normals are smoothed (diffused to σ) only when σ exceeds this multiple of the mean edge
+/// length (the default scale); up to it the one-ring normals are kept.
+pub const NORMAL_SMOOTHING_EDGES: f64 = DEFAULT_SCALE_EDGES;
 
 /// Parameters of [`principal_curvatures`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default)]
 pub struct CurvatureParams {
-    /// Smoothing scale σ in mm: the standard deviation of the Gaussian weights; neighbourhoods
-    /// are cut at 2σ. `None` means [`DEFAULT_SCALE_EDGES`] × the mean edge length of the mesh.
-    /// `Some(0.0)` gives the raw one-ring estimate (no smoothing at all). Normals are smoothed
-    /// only when σ exceeds the mean edge length.
+    /// Smoothing scale σ in mm: the standard deviation of the Gaussian that the diffusion
+    /// spreads a value to. `None` means [`DEFAULT_SCALE_EDGES`] × the mean edge length of the
+    /// mesh. `Some(0.0)` gives the raw one-ring estimate (no smoothing at all). Normals are
+    /// smoothed only when σ exceeds [`NORMAL_SMOOTHING_EDGES`] × the mean edge length.
     pub scale_mm: Option<f64>,
 }
 
@@ -77,7 +100,7 @@ pub struct CurvatureParams {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Curvature {
     /// The unit normals the curvature was computed with (smoothed at `scale_mm` when it exceeds
-    /// the mean edge length); zero for invalid vertices.
+    /// [`NORMAL_SMOOTHING_EDGES`] × the mean edge length); zero for invalid vertices.
     pub normals: Vec<DVec3>,
     /// Maximum principal curvature (mm⁻¹), `k1 ≥ k2`.
     pub k1: Vec<f64>,
@@ -159,185 +182,467 @@ pub fn principal_curvatures(
     }
 
     let vf = Csr::vertex_faces(nv, tris);
-    let (adj, boundary) = vertex_adjacency(nv, tris, &vf);
     let mean_edge = mean_edge_length(pos, tris);
     let sigma = params.scale_mm.unwrap_or(DEFAULT_SCALE_EDGES * mean_edge);
 
-    // Corner areas per face and mixed areas per vertex.
-    let corner: Vec<[f64; 3]> = tris
-        .par_iter()
-        .with_min_len(4096)
-        .map(|t| corner_areas(t.map(|i| pos[i as usize])))
-        .collect();
-    let area: Vec<f64> = (0..nv)
-        .into_par_iter()
-        .with_min_len(1024)
-        .map(|v| {
-            vf.row(v)
-                .iter()
-                .map(|&f| {
-                    corner_of(&tris[f as usize], v as u32).map_or(0.0, |c| corner[f as usize][c])
-                })
-                .sum()
-        })
-        .collect();
-
-    let smoothing = Smoothing {
-        pos,
-        adj: &adj,
-        area: &area,
-        sigma,
-        inv_two_sigma2: if sigma > 0.0 {
-            0.5 / (sigma * sigma)
-        } else {
-            0.0
-        },
-        floor: exp_neg(2.0),
-    };
-
     let mut normals = normals_from(pos, tris, &vf);
-    let mut cache = None;
-    if sigma > mean_edge && sigma > 0.0 {
-        let raw = normals;
-        (normals, cache) = smoothing.run(None, true, |center, neighbours| {
-            let nc = raw[center];
-            let mut sum = DVec3::ZERO;
-            for &(j, w) in neighbours {
-                let n = raw[j as usize];
-                sum += n * (w * nc.dot(n).max(0.0));
+    if sigma > NORMAL_SMOOTHING_EDGES * mean_edge && sigma > 0.0 {
+        let pass = vertex_pass(pos, tris, &vf, &normals, None, true);
+        normals = pass.step.diffuse(normals, sigma, |x, b, k, v| {
+            let (nbr, w, _) = b.row(k);
+            let mut s = x[v] * b.own[k];
+            for (&j, &c) in nbr.iter().zip(w) {
+                s += x[j as usize] * c;
             }
-            if sum == DVec3::ZERO {
-                raw[center]
-            } else {
-                sum.normalize_or_zero()
-            }
+            s
+        });
+        normals.par_iter_mut().with_min_len(4096).for_each(|n| {
+            *n = n.normalize_or_zero();
         });
     }
-    let valid: Vec<bool> = normals.iter().map(|n| *n != DVec3::ZERO).collect();
-    let frames: Vec<Frame> = normals.par_iter().map(|&n| Frame::from_normal(n)).collect();
-
-    // Per-face second fundamental forms in the face frames.
-    let faces: Vec<Option<(Frame, [f64; 3])>> = tris
+    let valid: Vec<bool> = normals.par_iter().map(|n| *n != DVec3::ZERO).collect();
+    // The first tangent of every vertex frame (the second is n × u).
+    let tangents: Vec<DVec3> = normals
         .par_iter()
         .with_min_len(4096)
-        .map(|t| face_tensor(t.map(|i| pos[i as usize]), t.map(|i| normals[i as usize])))
+        .map(|&n| Frame::from_normal(n).u)
         .collect();
 
-    // Area-weighted per-vertex tensors.
-    let tensors: Vec<[f64; 3]> = (0..nv)
-        .into_par_iter()
-        .with_min_len(1024)
-        .map(|v| {
-            if !valid[v] {
-                return [0.0; 3];
-            }
-            let mut acc = [0.0; 3];
-            let mut wsum = 0.0;
-            for &f in vf.row(v) {
-                let Some((ff, k)) = &faces[f as usize] else {
-                    continue;
-                };
-                let Some(c) = corner_of(&tris[f as usize], v as u32) else {
-                    continue;
-                };
-                let w = corner[f as usize][c];
-                if w <= 0.0 {
-                    continue;
-                }
-                let p = project(*k, ff, &frames[v]);
-                for (a, b) in acc.iter_mut().zip(p) {
-                    *a += w * b;
-                }
-                wsum += w;
-            }
-            if wsum > 0.0 {
-                acc.map(|a| a / wsum)
-            } else {
-                [0.0; 3]
-            }
+    // Per-face second fundamental forms in the face frames, as (n_f, [a, b, c]) with the face
+    // frame (t, n_f × t, n_f) (t is recomputed from the positions by `face_tangent`); n_f = 0
+    // marks a skipped face.
+    let faces: Vec<FaceForm> = tris
+        .par_iter()
+        .with_min_len(4096)
+        .map(|t| {
+            face_tensor(t.map(|i| pos[i as usize]), t.map(|i| normals[i as usize]))
+                .map_or(FaceForm::default(), |(f, k)| FaceForm { n: f.n, k })
         })
         .collect();
 
+    // Area-weighted per-vertex tensors, as [mean, deviator re, deviator im] (see `Step`), the
+    // border flags and the diffusion weights in one pass over the vertices.
+    let Pass {
+        step,
+        tensors,
+        boundary,
+    } = vertex_pass(
+        pos,
+        tris,
+        &vf,
+        &normals,
+        Some(Tensors {
+            faces: &faces,
+            tangents: &tangents,
+            valid: &valid,
+        }),
+        sigma > 0.0,
+    );
+    drop(faces);
+    drop(vf);
+
     let tensors = if sigma > 0.0 {
-        let world: Vec<[f64; 6]> = tensors
-            .par_iter()
-            .zip(&frames)
-            .with_min_len(4096)
-            .map(|(k, f)| to_world(*k, f))
-            .collect();
-        let (smoothed, _) = smoothing.run(cache.as_ref(), false, |center, neighbours| {
-            if !valid[center] {
-                return [0.0; 3];
+        step.diffuse(tensors, sigma, |x, b, k, v| {
+            let own = b.own[k];
+            let [m, zr, zi] = x[v];
+            let mut acc = [own * m, own * zr, own * zi];
+            let (nbr, w, q) = b.row(k);
+            for ((&j, &w), &[qr, qi]) in nbr.iter().zip(w).zip(q) {
+                let [m, zr, zi] = x[j as usize];
+                acc[0] += w * m;
+                acc[1] += qr * zr - qi * zi;
+                acc[2] += qr * zi + qi * zr;
             }
-            let mut acc = [0.0; 3];
-            let mut wsum = 0.0;
-            let fc = &frames[center];
-            for &(j, w) in neighbours {
-                let j = j as usize;
-                let nj = frames[j].n;
-                let c = fc.n.dot(nj);
-                let w = w * c;
-                if w.is_nan() || w <= 0.0 {
-                    continue;
-                }
-                // Rotate the centre's tangents into the neighbour's tangent plane by the
-                // minimal rotation taking n_c to n_j: x ↦ x − (n_j·x)/(1 + c) (n_c + n_j)
-                // for x ⟂ n_c, then evaluate the neighbour's tensor on them.
-                let m = (fc.n + nj) / (1.0 + c);
-                let qu = fc.u - m * nj.dot(fc.u);
-                let qw = fc.w - m * nj.dot(fc.w);
-                let t = &world[j];
-                let tu = sym_mul(t, qu);
-                let tw = sym_mul(t, qw);
-                acc[0] += w * qu.dot(tu);
-                acc[1] += w * qw.dot(tu);
-                acc[2] += w * qw.dot(tw);
-                wsum += w;
-            }
-            if wsum > 0.0 {
-                acc.map(|a| a / wsum)
-            } else {
-                tensors[center]
-            }
-        });
-        smoothed
+            acc
+        })
     } else {
         tensors
     };
+    drop(step);
 
     let mut out = Curvature {
-        normals: Vec::with_capacity(nv),
-        k1: Vec::with_capacity(nv),
-        k2: Vec::with_capacity(nv),
-        d1: Vec::with_capacity(nv),
-        d2: Vec::with_capacity(nv),
+        normals,
+        k1: vec![0.0; nv],
+        k2: vec![0.0; nv],
+        d1: vec![DVec3::ZERO; nv],
+        d2: vec![DVec3::ZERO; nv],
         valid,
         boundary,
         scale_mm: sigma,
         mean_edge_mm: mean_edge,
     };
-    let principal: Vec<(f64, f64, DVec3, DVec3)> = (0..nv)
-        .into_par_iter()
-        .with_min_len(4096)
-        .map(|v| {
-            if !out.valid[v] {
-                return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
+    out.k1
+        .par_chunks_mut(CHUNK)
+        .zip(out.k2.par_chunks_mut(CHUNK))
+        .zip(out.d1.par_chunks_mut(CHUNK))
+        .zip(out.d2.par_chunks_mut(CHUNK))
+        .enumerate()
+        .for_each(|(c, (((k1, k2), d1), d2))| {
+            for i in 0..k1.len() {
+                let v = c * CHUNK + i;
+                if !out.valid[v] {
+                    continue;
+                }
+                let u = tangents[v];
+                let w = out.normals[v].cross(u);
+                let (a, b, co, si) = eigen(tensors[v]);
+                k1[i] = a;
+                k2[i] = b;
+                d1[i] = u * co + w * si;
+                d2[i] = w * co - u * si;
             }
-            let f = &frames[v];
-            let (k1, k2, c, s) = eigen_sym2(tensors[v]);
-            (k1, k2, f.u * c + f.w * s, f.w * c - f.u * s)
-        })
-        .collect();
-    for (v, (k1, k2, d1, d2)) in principal.into_iter().enumerate() {
-        out.normals.push(normals[v]);
-        out.k1.push(k1);
-        out.k2.push(k2);
-        out.d1.push(d1);
-        out.d2.push(d2);
-    }
+        });
     Ok(out)
 }
 
+/// Vertices per parallel work item of the vertex pass and the diffusion steps (a fixed split:
+/// every output is a fixed function of the inputs, so the split does not change the results).
+const CHUNK: usize = 2048;
+
+/// A face's second fundamental form `k = [a, b, c]` in its frame `(t, n × t, n)`; `n = 0`
+/// for a skipped face.
+#[derive(Debug, Clone, Copy, Default)]
+struct FaceForm {
+    n: DVec3,
+    k: [f64; 3],
+}
+
+/// The inputs of the per-vertex tensors in [`vertex_pass`].
+#[derive(Clone, Copy)]
+struct Tensors<'a> {
+    faces: &'a [FaceForm],
+    tangents: &'a [DVec3],
+    valid: &'a [bool],
+}
+
+/// The output of [`vertex_pass`].
+struct Pass {
+    step: Step,
+    /// Per vertex `[mean, deviator re, deviator im]` (empty without [`Tensors`]).
+    tensors: Vec<[f64; 3]>,
+    /// Per vertex: on an edge used by exactly one face.
+    boundary: Vec<bool>,
+}
+
+/// The diffusion weights of one block of [`CHUNK`] vertices from `lo`: row `k` (vertex
+/// `lo + k`) holds the neighbours with a positive weight `nbr[off[k]..off[k + 1]]`, their
+/// normalised weights `w` and (for tensors) the weight times the transport `e^{−2iφ}` of
+/// [`transport`] in `q`; `own[k]` is the normalised weight of the vertex itself.
+struct Block {
+    off: Vec<u32>,
+    nbr: Vec<u32>,
+    w: Vec<f64>,
+    q: Vec<[f64; 2]>,
+    own: Vec<f64>,
+}
+
+impl Block {
+    #[inline]
+    fn row(&self, k: usize) -> (&[u32], &[f64], &[[f64; 2]]) {
+        let (r0, r1) = (self.off[k] as usize, self.off[k + 1] as usize);
+        let q = if self.q.is_empty() {
+            &[][..]
+        } else {
+            &self.q[r0..r1]
+        };
+        (&self.nbr[r0..r1], &self.w[r0..r1], q)
+    }
+}
+
+/// One step of the diffusion, as blocks of vertices, and the mean squared length of a step
+/// (`moment`, mm², area weighted; see the module documentation).
+///
+/// A neighbour `j` of `v` has the raw weight `cot_vj · max(0, n_v·n_j)` and `v` itself the
+/// mean raw weight of its neighbours (all of them, also those of weight 0), divided by their
+/// sum.
+struct Step {
+    blocks: Vec<Block>,
+    moment: f64,
+}
+
+/// One parallel pass over blocks of vertices: the edges around each vertex with their
+/// cotangent weights `(cot α + cot β)/2` over the angles opposite (one for a border edge,
+/// more on non-manifold edges; clamped at 0), from which the border flags and (if `step`) the
+/// diffusion weights; the mixed Voronoi areas; with `tensors`, the area-weighted mean of the
+/// face forms around each vertex in its frame. Nothing of the adjacency is stored beyond the
+/// diffusion weights.
+fn vertex_pass(
+    pos: &[DVec3],
+    tris: &[[u32; 3]],
+    vf: &Csr,
+    normals: &[DVec3],
+    tensors: Option<Tensors>,
+    step: bool,
+) -> Pass {
+    let nv = pos.len();
+    let mut out = if tensors.is_some() {
+        vec![[0.0; 3]; nv]
+    } else {
+        Vec::new()
+    };
+    let mut boundary = vec![false; nv];
+    let nblocks = nv.div_ceil(CHUNK);
+    let mut tensor_chunks: Vec<&mut [[f64; 3]]> = out.chunks_mut(CHUNK).collect();
+    tensor_chunks.resize_with(nblocks, || &mut []);
+    let parts: Vec<(Block, f64, f64)> = tensor_chunks
+        .into_par_iter()
+        .zip(boundary.par_chunks_mut(CHUNK))
+        .enumerate()
+        .map(|(b, (tens, bnd))| {
+            let lo = b * CHUNK;
+            let hi = (lo + CHUNK).min(nv);
+            let cap = if step {
+                vf.offsets[hi] - vf.offsets[lo] + (hi - lo)
+            } else {
+                0
+            };
+            let mut blk = Block {
+                off: Vec::with_capacity(if step { hi - lo + 1 } else { 0 }),
+                nbr: Vec::with_capacity(cap),
+                w: Vec::with_capacity(cap),
+                q: Vec::with_capacity(if step && tensors.is_some() { cap } else { 0 }),
+                own: Vec::with_capacity(if step { hi - lo } else { 0 }),
+            };
+            if step {
+                blk.off.push(0);
+            }
+            let (mut num, mut den) = (0.0, 0.0);
+            let mut scratch: Vec<(u32, f64)> = Vec::new();
+            for v in lo..hi {
+                let k = v - lo;
+                let nvv = normals[v];
+                let fv = tensors.map(|t| Frame {
+                    u: t.tangents[v],
+                    w: nvv.cross(t.tangents[v]),
+                    n: nvv,
+                });
+                let use_tensor = tensors.is_some_and(|t| t.valid[v]);
+                let mut acc = [0.0; 3];
+                let mut wsum = 0.0;
+                let mut area = 0.0;
+                scratch.clear();
+                for &f in vf.row(v) {
+                    let t = &tris[f as usize];
+                    let Some(c) = corner_of(t, v as u32) else {
+                        continue;
+                    };
+                    let p = t.map(|i| pos[i as usize]);
+                    let (corner, cot) = corner_areas(p);
+                    area += corner[c];
+                    // The edge from v to the next corner is opposite the previous corner and
+                    // vice versa (a face with a repeated vertex has zero cotangents).
+                    let (j, kk) = ((c + 1) % 3, (c + 2) % 3);
+                    if t[j] as usize != v {
+                        scratch.push((t[j], 0.5 * cot[kk]));
+                    }
+                    if t[kk] as usize != v {
+                        scratch.push((t[kk], 0.5 * cot[j]));
+                    }
+                    if let (true, Some(ts), Some(fv)) = (use_tensor, tensors, fv.as_ref()) {
+                        let face = ts.faces[f as usize];
+                        let wc = corner[c];
+                        if face.n == DVec3::ZERO || wc.is_nan() || wc <= 0.0 {
+                            continue;
+                        }
+                        let tf = face_tangent(p, face.n);
+                        let ff = Frame {
+                            u: tf,
+                            w: face.n.cross(tf),
+                            n: face.n,
+                        };
+                        let pr = project(face.k, &ff, fv);
+                        for (a, b) in acc.iter_mut().zip(pr) {
+                            *a += wc * b;
+                        }
+                        wsum += wc;
+                    }
+                }
+                if tensors.is_some() && wsum > 0.0 {
+                    let [a, b, c] = acc.map(|a| a / wsum);
+                    tens[k] = [0.5 * (a + c), 0.5 * (a - c), b];
+                }
+                scratch.sort_unstable_by_key(|e| e.0);
+                let mut on_border = false;
+                let row0 = blk.nbr.len();
+                let (mut total, mut m2, mut count) = (0.0, 0.0, 0usize);
+                let mut i = 0;
+                while i < scratch.len() {
+                    let mut e = i + 1;
+                    let mut cw = scratch[i].1;
+                    while e < scratch.len() && scratch[e].0 == scratch[i].0 {
+                        cw += scratch[e].1;
+                        e += 1;
+                    }
+                    if e - i == 1 {
+                        on_border = true;
+                    }
+                    if step {
+                        count += 1;
+                        let j = scratch[i].0;
+                        let cot = if cw > 0.0 && cw.is_finite() { cw } else { 0.0 };
+                        let w = cot * nvv.dot(normals[j as usize]).max(0.0);
+                        if w > 0.0 {
+                            total += w;
+                            m2 += w * pos[j as usize].distance_squared(pos[v]);
+                            blk.nbr.push(j);
+                            blk.w.push(w);
+                        }
+                    }
+                    i = e;
+                }
+                bnd[k] = on_border;
+                if !step {
+                    continue;
+                }
+                if total.is_nan() || total <= 0.0 {
+                    blk.nbr.truncate(row0);
+                    blk.w.truncate(row0);
+                    blk.own.push(1.0);
+                    blk.off.push(row0 as u32);
+                    continue;
+                }
+                // The own weight is the mean of the neighbours' weights.
+                let self_w = total / count as f64;
+                let inv = 1.0 / (total + self_w);
+                blk.own.push(self_w * inv);
+                let s2 = m2 * inv;
+                if s2 > 0.0 {
+                    num += area * s2;
+                    den += area;
+                }
+                for x in &mut blk.w[row0..] {
+                    *x *= inv;
+                }
+                if let (Some(ts), Some(fv)) = (tensors, fv.as_ref()) {
+                    for (&j, &w) in blk.nbr[row0..].iter().zip(&blk.w[row0..]) {
+                        let ju = j as usize;
+                        let nj = normals[ju];
+                        let fj = Frame {
+                            u: ts.tangents[ju],
+                            w: nj.cross(ts.tangents[ju]),
+                            n: nj,
+                        };
+                        let q = transport(fv, &fj);
+                        blk.q.push([w * q[0], w * q[1]]);
+                    }
+                }
+                blk.off.push(blk.nbr.len() as u32);
+            }
+            (blk, num, den)
+        })
+        .collect();
+    let (num, den) = parts
+        .iter()
+        .fold((0.0, 0.0), |(n, d), p| (n + p.1, d + p.2));
+    let moment = if den > 0.0 { num / den } else { 0.0 };
+    Pass {
+        step: Step {
+            blocks: parts.into_iter().map(|p| p.0).collect(),
+            moment,
+        },
+        tensors: out,
+        boundary,
+    }
+}
+
+impl Step {
+    /// `x` after diffusing to the variance σ² per axis: `⌊t⌋` steps `x ← f(x)` and a last
+    /// partial step `x ← x + (t − ⌊t⌋)(f(x) − x)`, where `t = 2σ² / moment` (each step
+    /// adds `moment / 2` to the variance per axis). `f(x, block, k, v)` is the new value of
+    /// vertex `v`, row `k` of `block`.
+    fn diffuse<T>(
+        &self,
+        x: Vec<T>,
+        sigma: f64,
+        f: impl Fn(&[T], &Block, usize, usize) -> T + Sync,
+    ) -> Vec<T>
+    where
+        T: Copy + Send + Sync + Lerp,
+    {
+        if self.moment.is_nan() || self.moment <= 0.0 || x.is_empty() {
+            return x;
+        }
+        let t = 2.0 * sigma * sigma / self.moment;
+        let full = t.floor();
+        let frac = t - full;
+        let mut a = x;
+        let mut b = a.clone();
+        let count = full as u64 + u64::from(frac > 0.0);
+        for i in 0..count {
+            let alpha = if (i as f64) < full { 1.0 } else { frac };
+            b.par_chunks_mut(CHUNK)
+                .zip(self.blocks.par_iter())
+                .enumerate()
+                .for_each(|(c, (out, blk))| {
+                    let lo = c * CHUNK;
+                    for (k, o) in out.iter_mut().enumerate() {
+                        let v = lo + k;
+                        let y = f(&a, blk, k, v);
+                        *o = if alpha == 1.0 {
+                            y
+                        } else {
+                            a[v].lerp_to(y, alpha)
+                        };
+                    }
+                });
+            std::mem::swap(&mut a, &mut b);
+        }
+        a
+    }
+}
+
+/// Linear interpolation for the partial diffusion step.
+trait Lerp {
+    fn lerp_to(self, to: Self, t: f64) -> Self;
+}
+
+impl Lerp for DVec3 {
+    fn lerp_to(self, to: Self, t: f64) -> Self {
+        self + (to - self) * t
+    }
+}
+
+impl Lerp for [f64; 3] {
+    fn lerp_to(self, to: Self, t: f64) -> Self {
+        [0, 1, 2].map(|i| self[i] + (to[i] - self[i]) * t)
+    }
+}
+
+/// Principal curvatures and the direction of the larger from `[mean, deviator re, im]`:
+/// `(k1, k2, cos θ, sin θ)` with `k1 ≥ k2`.
+fn eigen(t: [f64; 3]) -> (f64, f64, f64, f64) {
+    let [m, x, b] = t;
+    let rad = x.hypot(b);
+    if rad.is_nan() || rad <= 0.0 {
+        return (m + rad, m - rad, 1.0, 0.0);
+    }
+    // Half-angle formulas for θ = atan2(b, x) / 2 ∈ (−π/2, π/2], each branch well conditioned.
+    let (c, s) = if x >= 0.0 {
+        let c = ((rad + x) / (2.0 * rad)).sqrt();
+        (c, b / (2.0 * rad * c))
+    } else {
+        let s = ((rad - x) / (2.0 * rad)).sqrt().copysign(b);
+        (b / (2.0 * rad * s), s)
+    };
+    (m + rad, m - rad, c, s)
+}
+
+/// The transport of a tensor deviator from the frame of `j` to the frame of `v`, as the unit
+/// complex number `e^{−2iφ}`: φ is the angle, in `j`'s frame, of `v`'s first tangent rotated
+/// into `j`'s tangent plane by the minimal rotation taking `n_v` to `n_j`. A deviator `z`
+/// given in `j`'s frame is `z e^{−2iφ}` in `v`'s. Only called for `n_v·n_j > 0`.
+#[inline]
+fn transport(fv: &Frame, fj: &Frame) -> [f64; 2] {
+    let c = fv.n.dot(fj.n);
+    let m = (fv.n + fj.n) / (1.0 + c);
+    let q = fv.u - m * fj.n.dot(fv.u);
+    let (x, y) = (q.dot(fj.u), q.dot(fj.w));
+    let h2 = x * x + y * y;
+    if h2.is_nan() || h2 <= 0.0 {
+        return [1.0, 0.0];
+    }
+    [(x * x - y * y) / h2, -2.0 * x * y / h2]
+}
 /// An orthonormal frame: tangents `u`, `w` and normal `n = u × w`.
 #[derive(Debug, Clone, Copy)]
 struct Frame {
@@ -370,25 +675,20 @@ impl Frame {
     }
 }
 
-/// Rotate `x` by the minimal rotation taking the unit vector `from` to the unit vector `to`.
-#[inline]
-fn rotate(x: DVec3, from: DVec3, to: DVec3) -> DVec3 {
-    let c = from.dot(to);
-    if c <= -1.0 + 1e-12 {
-        // Opposite normals: any half turn; quadratic forms are invariant under x → −x.
-        return -x;
-    }
-    let k = from.cross(to);
-    x * c + k.cross(x) + k * (k.dot(x) / (1.0 + c))
-}
-
 /// Re-express the symmetric tangent tensor `k = [k_uu, k_uw, k_ww]`, given in frame `src`, in
 /// frame `dst`: the `dst` tangents are rotated into the `src` tangent plane by the minimal
 /// rotation and the quadratic form is evaluated on them.
 #[inline]
 fn project(k: [f64; 3], src: &Frame, dst: &Frame) -> [f64; 3] {
-    let ru = rotate(dst.u, dst.n, src.n);
-    let rw = rotate(dst.w, dst.n, src.n);
+    // For x ⟂ a, the minimal rotation taking a to b is x ↦ x − (b·x)/(1 + a·b) (a + b).
+    let c = dst.n.dot(src.n);
+    let (ru, rw) = if c <= -1.0 + 1e-12 {
+        // Opposite normals: any half turn; quadratic forms are invariant under x → −x.
+        (-dst.u, -dst.w)
+    } else {
+        let m = (dst.n + src.n) / (1.0 + c);
+        (dst.u - m * src.n.dot(dst.u), dst.w - m * src.n.dot(dst.w))
+    };
     let (u1, v1) = (ru.dot(src.u), ru.dot(src.w));
     let (u2, v2) = (rw.dot(src.u), rw.dot(src.w));
     [
@@ -396,49 +696,6 @@ fn project(k: [f64; 3], src: &Frame, dst: &Frame) -> [f64; 3] {
         k[0] * u1 * u2 + k[1] * (u1 * v2 + v1 * u2) + k[2] * v1 * v2,
         k[0] * u2 * u2 + 2.0 * k[1] * u2 * v2 + k[2] * v2 * v2,
     ]
-}
-
-/// Eigen-decomposition of the symmetric 2×2 matrix `[[a, b], [b, c]]` given as `[a, b, c]`:
-/// `(λ1, λ2, cos θ, sin θ)` with `λ1 ≥ λ2` and `(cos θ, sin θ)` the unit eigenvector of `λ1`.
-fn eigen_sym2(k: [f64; 3]) -> (f64, f64, f64, f64) {
-    let [a, b, c] = k;
-    let mean = 0.5 * (a + c);
-    let half = 0.5 * (a - c);
-    let rad = half.hypot(b);
-    let theta = 0.5 * b.atan2(half);
-    let (s, co) = theta.sin_cos();
-    (mean + rad, mean - rad, co, s)
-}
-
-/// The symmetric tangent tensor `[k_uu, k_uw, k_ww]` of frame `f` as a symmetric 3×3 matrix
-/// `[xx, xy, xz, yy, yz, zz]` in world coordinates.
-fn to_world(k: [f64; 3], f: &Frame) -> [f64; 6] {
-    let (u, w) = (f.u, f.w);
-    let e = |a: usize, b: usize| {
-        k[0] * u[a] * u[b] + k[1] * (u[a] * w[b] + w[a] * u[b]) + k[2] * w[a] * w[b]
-    };
-    [e(0, 0), e(0, 1), e(0, 2), e(1, 1), e(1, 2), e(2, 2)]
-}
-
-/// Symmetric matrix `[xx, xy, xz, yy, yz, zz]` times a vector.
-#[inline]
-fn sym_mul(t: &[f64; 6], x: DVec3) -> DVec3 {
-    DVec3::new(
-        t[0] * x.x + t[1] * x.y + t[2] * x.z,
-        t[1] * x.x + t[3] * x.y + t[4] * x.z,
-        t[2] * x.x + t[4] * x.y + t[5] * x.z,
-    )
-}
-
-/// `exp(−x)` for `0 ≤ x ≤ 2` to about 3e-6 relative: a degree-5 Taylor polynomial of
-/// `exp(−x/8)`, raised to the 8th power. A fixed function, so the weights are deterministic.
-#[inline]
-fn exp_neg(x: f64) -> f64 {
-    let y = x * 0.125;
-    let p = 1.0 - y * (1.0 - y * (0.5 - y * (1.0 / 6.0 - y * (1.0 / 24.0 - y / 120.0))));
-    let p2 = p * p;
-    let p4 = p2 * p2;
-    p4 * p4
 }
 
 /// The corner of triangle `t` at vertex `v`.
@@ -449,31 +706,43 @@ fn corner_of(t: &[u32; 3], v: u32) -> Option<usize> {
 
 /// Mixed Voronoi corner areas of a triangle (Meyer et al. 2003): Voronoi areas for
 /// non-obtuse triangles; for an obtuse one, half the area at the obtuse corner and a quarter
-/// at the others. Zero for degenerate triangles.
-fn corner_areas(p: [DVec3; 3]) -> [f64; 3] {
+/// at the others. Also the cotangents of the corner angles. Zeros for degenerate triangles.
+fn corner_areas(p: [DVec3; 3]) -> ([f64; 3], [f64; 3]) {
     let e = [p[2] - p[1], p[0] - p[2], p[1] - p[0]]; // e[i] opposite corner i
     let twice = e[0].cross(e[1]).length();
     let area = 0.5 * twice;
     if area.is_nan() || area <= 0.0 || !area.is_finite() {
-        return [0.0; 3];
+        return ([0.0; 3], [0.0; 3]);
     }
     // dot products at the corners: d[i] = (edges leaving corner i)
     let d = [-e[2].dot(e[1]), -e[0].dot(e[2]), -e[1].dot(e[0])];
+    let cot = d.map(|x| x / twice);
+    if !cot.iter().all(|c| c.is_finite()) {
+        return ([0.0; 3], [0.0; 3]);
+    }
     for i in 0..3 {
         if d[i] < 0.0 {
             let mut c = [0.25 * area; 3];
             c[i] = 0.5 * area;
-            return c;
+            return (c, cot);
         }
     }
-    let cot = d.map(|x| x / twice);
     let l2 = e.map(|x| x.length_squared());
     // corner i: edges to j and k, with lengths l2[k] (edge opposite k) and l2[j].
-    [0usize, 1, 2].map(|i| {
+    let areas = [0usize, 1, 2].map(|i| {
         let j = (i + 1) % 3;
         let k = (i + 2) % 3;
         (l2[k] * cot[k] + l2[j] * cot[j]) / 8.0
-    })
+    });
+    (areas, cot)
+}
+
+/// The first tangent of a face frame with the normal `nf`: the first edge `p[2] − p[1]`
+/// projected into the plane ⟂ `nf`, normalised (zero if degenerate).
+#[inline]
+fn face_tangent(p: [DVec3; 3], nf: DVec3) -> DVec3 {
+    let e0 = p[2] - p[1];
+    (e0 - nf * nf.dot(e0)).normalize_or_zero()
 }
 
 /// Second fundamental form of a face from its corner positions and normals, in the face frame.
@@ -499,7 +768,7 @@ fn face_tensor(p: [DVec3; 3], n: [DVec3; 3]) -> Option<(Frame, [f64; 3])> {
     if nf.dot(cross) < 0.0 {
         nf = cross / c2.sqrt();
     }
-    let t = (e[0] - nf * nf.dot(e[0])).normalize_or_zero();
+    let t = face_tangent(p, nf);
     if t == DVec3::ZERO {
         return None;
     }
@@ -540,65 +809,6 @@ fn face_tensor(p: [DVec3; 3], n: [DVec3; 3]) -> Option<(Frame, [f64; 3])> {
     Some((Frame { u: t, w: b, n: nf }, [a, bb, c]))
 }
 
-/// Vertex adjacency (sorted neighbours, no self) and boundary flags (a vertex with an edge
-/// used by exactly one face).
-fn vertex_adjacency(nv: usize, tris: &[[u32; 3]], vf: &Csr) -> (Csr, Vec<bool>) {
-    const CHUNK: usize = 4096;
-    let parts: Vec<(Vec<u32>, Vec<usize>, Vec<bool>)> = (0..nv.div_ceil(CHUNK))
-        .into_par_iter()
-        .map(|chunk| {
-            let lo = chunk * CHUNK;
-            let hi = (lo + CHUNK).min(nv);
-            let mut items = Vec::new();
-            let mut counts = Vec::with_capacity(hi - lo);
-            let mut boundary = Vec::with_capacity(hi - lo);
-            let mut scratch: Vec<u32> = Vec::new();
-            for v in lo..hi {
-                scratch.clear();
-                for &f in vf.row(v) {
-                    for &x in &tris[f as usize] {
-                        if x as usize != v {
-                            scratch.push(x);
-                        }
-                    }
-                }
-                scratch.sort_unstable();
-                let mut on_border = false;
-                let start = items.len();
-                let mut i = 0;
-                while i < scratch.len() {
-                    let mut j = i + 1;
-                    while j < scratch.len() && scratch[j] == scratch[i] {
-                        j += 1;
-                    }
-                    if j - i == 1 {
-                        on_border = true;
-                    }
-                    items.push(scratch[i]);
-                    i = j;
-                }
-                counts.push(items.len() - start);
-                boundary.push(on_border);
-            }
-            (items, counts, boundary)
-        })
-        .collect();
-    let mut offsets = Vec::with_capacity(nv + 1);
-    offsets.push(0usize);
-    let total: usize = parts.iter().map(|p| p.0.len()).sum();
-    let mut items = Vec::with_capacity(total);
-    let mut boundary = Vec::with_capacity(nv);
-    for (it, counts, b) in parts {
-        items.extend_from_slice(&it);
-        for c in counts {
-            let last = offsets.last().copied().unwrap_or(0);
-            offsets.push(last + c);
-        }
-        boundary.extend_from_slice(&b);
-    }
-    (Csr { offsets, items }, boundary)
-}
-
 /// Mean length of the triangle edges (interior edges counted twice), 0 for no triangles.
 /// Summed in fixed chunks, then in chunk order: deterministic.
 fn mean_edge_length(pos: &[DVec3], tris: &[[u32; 3]]) -> f64 {
@@ -619,140 +829,38 @@ fn mean_edge_length(pos: &[DVec3], tris: &[[u32; 3]]) -> f64 {
     sums.iter().sum::<f64>() / (3 * tris.len()) as f64
 }
 
-/// Gaussian neighbourhood averaging (see the module documentation).
-struct Smoothing<'a> {
-    pos: &'a [DVec3],
-    adj: &'a Csr,
-    area: &'a [f64],
-    sigma: f64,
-    /// 1 / (2σ²).
-    inv_two_sigma2: f64,
-    /// The Gaussian at the cut, exp(−2).
-    floor: f64,
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-/// At most this many neighbourhood entries (4 bytes each) are kept from the first smoothing
-/// pass for the second one; beyond it the second pass searches again.
-const NEIGHBOUR_CACHE_ENTRIES: usize = 40_000_000;
-
-impl Smoothing<'_> {
-    /// The weight of a neighbour at squared distance `d2` with mixed area `area`.
-    #[inline]
-    fn weight(&self, d2: f64, area: f64) -> f64 {
-        (exp_neg(d2 * self.inv_two_sigma2) - self.floor) * area
+    #[test]
+    fn transport_is_consistent_both_ways_and_keeps_isotropic_tensors() {
+        let a = Frame::from_normal(DVec3::new(0.1, 0.2, 1.0).normalize());
+        let b = Frame::from_normal(DVec3::new(-0.3, 0.1, 1.0).normalize());
+        let [x, y] = transport(&a, &b);
+        let [p, q] = transport(&b, &a);
+        // e^{-2iφ_ab} e^{-2iφ_ba} = 1 and unit length.
+        assert!((x * p - y * q - 1.0).abs() < 1e-12 && (x * q + y * p).abs() < 1e-12);
+        assert!((x.hypot(y) - 1.0).abs() < 1e-12);
+        // The tensor of b carried to a agrees with `project` on the same minimal rotation.
+        let k = [0.3, -0.1, 0.05];
+        let z = (0.5 * (k[0] - k[2]), k[1]);
+        let carried = (z.0 * x - z.1 * y, z.0 * y + z.1 * x);
+        let direct = project(k, &b, &a);
+        assert!((0.5 * (direct[0] - direct[2]) - carried.0).abs() < 1e-12);
+        assert!((direct[1] - carried.1).abs() < 1e-12);
+        assert!((0.5 * (direct[0] + direct[2]) - 0.5 * (k[0] + k[2])).abs() < 1e-12);
     }
 
-    /// For every vertex, gather its neighbourhood as `(vertex, weight)` in BFS order (the
-    /// weight without the normal term) and map it with `f(vertex, neighbourhood)`.
-    ///
-    /// With `cache`, the neighbourhoods are read from it instead of searched. With `record`,
-    /// the searched neighbourhoods are returned as a table for a later pass when they fit in
-    /// [`NEIGHBOUR_CACHE_ENTRIES`]. The results are the same either way.
-    fn run<T: Send>(
-        &self,
-        cache: Option<&Csr>,
-        record: bool,
-        f: impl Fn(usize, &[(u32, f64)]) -> T + Sync,
-    ) -> (Vec<T>, Option<Csr>) {
-        let nv = self.pos.len();
-        let r2 = 4.0 * self.sigma * self.sigma;
-        let used = AtomicUsize::new(0);
-        // Fixed blocks of vertices, one search state each (the result of a vertex does not
-        // depend on the blocks).
-        let blocks = (rayon::current_num_threads() * 8).clamp(1, nv.div_ceil(256).max(1));
-        let size = nv.div_ceil(blocks).max(1);
-        type Part<T> = (Vec<T>, Option<(Vec<u32>, Vec<usize>)>);
-        let parts: Vec<Part<T>> = (0..nv.div_ceil(size))
-            .into_par_iter()
-            .map(|b| {
-                let lo = b * size;
-                let hi = (lo + size).min(nv);
-                let mut found: Vec<(u32, f64)> = Vec::new();
-                if let Some(csr) = cache {
-                    let out = (lo..hi)
-                        .map(|v| {
-                            let c = self.pos[v];
-                            found.clear();
-                            found.extend(csr.row(v).iter().map(|&y| {
-                                let yi = y as usize;
-                                (
-                                    y,
-                                    self.weight(self.pos[yi].distance_squared(c), self.area[yi]),
-                                )
-                            }));
-                            f(v, &found)
-                        })
-                        .collect();
-                    return (out, None);
-                }
-                let mut stamp = vec![0u32; nv];
-                let mut generation = 0u32;
-                let mut queue: Vec<u32> = Vec::new();
-                let mut rec: Option<(Vec<u32>, Vec<usize>)> =
-                    record.then(|| (Vec::new(), Vec::with_capacity(hi - lo)));
-                let out = (lo..hi)
-                    .map(|v| {
-                        generation = generation.wrapping_add(1);
-                        if generation == 0 {
-                            stamp.iter_mut().for_each(|x| *x = 0);
-                            generation = 1;
-                        }
-                        let g = generation;
-                        let c = self.pos[v];
-                        queue.clear();
-                        found.clear();
-                        queue.push(v as u32);
-                        stamp[v] = g;
-                        found.push((v as u32, self.weight(0.0, self.area[v])));
-                        let mut head = 0;
-                        while head < queue.len() {
-                            let x = queue[head] as usize;
-                            head += 1;
-                            for &y in self.adj.row(x) {
-                                let yi = y as usize;
-                                if stamp[yi] == g {
-                                    continue;
-                                }
-                                stamp[yi] = g;
-                                let d2 = self.pos[yi].distance_squared(c);
-                                if d2 < r2 {
-                                    queue.push(y);
-                                    found.push((y, self.weight(d2, self.area[yi])));
-                                }
-                            }
-                        }
-                        if let Some((items, counts)) = &mut rec {
-                            if used.fetch_add(found.len(), Ordering::Relaxed) + found.len()
-                                <= NEIGHBOUR_CACHE_ENTRIES
-                            {
-                                items.extend(found.iter().map(|e| e.0));
-                                counts.push(found.len());
-                            } else {
-                                rec = None;
-                            }
-                        }
-                        f(v, &found)
-                    })
-                    .collect();
-                (out, rec)
-            })
-            .collect();
-        let mut out = Vec::with_capacity(nv);
-        let complete = record && cache.is_none() && parts.iter().all(|p| p.1.is_some());
-        let mut table = complete.then(|| Csr {
-            offsets: vec![0],
-            items: Vec::with_capacity(used.load(Ordering::Relaxed)),
-        });
-        for (values, rec) in parts {
-            out.extend(values);
-            if let (Some(t), Some((items, counts))) = (&mut table, rec) {
-                t.items.extend_from_slice(&items);
-                for n in counts {
-                    let last = t.offsets.last().copied().unwrap_or(0);
-                    t.offsets.push(last + n);
-                }
-            }
-        }
-        (out, table)
+    #[test]
+    fn eigen_orders_and_orients() {
+        // Input [mean, (a − c)/2, b]: [[1.5, 0], [0, 0.5]].
+        let (k1, k2, c, s) = eigen([1.0, 0.5, 0.0]);
+        assert_eq!((k1, k2), (1.5, 0.5));
+        assert!((c - 1.0).abs() < 1e-15 && s.abs() < 1e-15);
+        // [[a, b], [b, c]] = [[0, 1], [1, 0]]: k1 = 1 along (1, 1)/√2.
+        let (k1, k2, c, s) = eigen([0.0, 0.0, 1.0]);
+        assert!((k1 - 1.0).abs() < 1e-15 && (k2 + 1.0).abs() < 1e-15);
+        assert!((c - s).abs() < 1e-15 && c > 0.0);
     }
 }

@@ -187,26 +187,29 @@ pub fn prepare(mesh: &Mesh, params: &PrepareParams) -> Result<Prepared, PrepareE
 
     // 2. Degenerate faces.
     let n = mesh.positions.len();
-    let mut tris: Vec<[u32; 3]> = Vec::with_capacity(mesh.triangles.len());
-    for t in &mesh.triangles {
-        if t.iter().any(|&i| i as usize >= n) {
-            continue;
-        }
-        let f = t.map(|i| vertex_map[i as usize]);
-        if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
-            continue;
-        }
-        let [a, b, c] = f.map(|i| positions[i as usize]);
-        let area2 = (b - a).cross(c - a).length();
-        let longest2 = (b - a)
-            .length_squared()
-            .max((c - b).length_squared())
-            .max((a - c).length_squared());
-        if area2 <= 1e-12 * longest2 || area2 == 0.0 {
-            continue;
-        }
-        tris.push(f);
-    }
+    let mut tris: Vec<[u32; 3]> = mesh
+        .triangles
+        .par_iter()
+        .filter_map(|t| {
+            if t.iter().any(|&i| i as usize >= n) {
+                return None;
+            }
+            let f = t.map(|i| vertex_map[i as usize]);
+            if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
+                return None;
+            }
+            let [a, b, c] = f.map(|i| positions[i as usize]);
+            let area2 = (b - a).cross(c - a).length();
+            let longest2 = (b - a)
+                .length_squared()
+                .max((c - b).length_squared())
+                .max((a - c).length_squared());
+            if area2 <= 1e-12 * longest2 || area2 == 0.0 {
+                return None;
+            }
+            Some(f)
+        })
+        .collect();
     report.dropped_degenerate_faces = mesh.triangles.len() - tris.len();
 
     // 3. Consistent orientation per patch (majority kept).
@@ -420,15 +423,17 @@ fn weld(positions: &[DVec3], tol: f64) -> (Vec<u32>, Vec<u32>) {
     let key = |v: usize| (positions[v] + DVec3::ZERO).to_array();
     let mut rep: Vec<u32> = (0..n as u32).collect();
     if tol == 0.0 {
-        let mut order: Vec<u32> = (0..n as u32).collect();
-        order.par_sort_unstable_by(|&a, &b| {
-            let (ka, kb) = (key(a as usize), key(b as usize));
-            ka[0]
-                .total_cmp(&kb[0])
-                .then(ka[1].total_cmp(&kb[1]))
-                .then(ka[2].total_cmp(&kb[2]))
-                .then(a.cmp(&b))
-        });
+        // Keys in the order of `f64::total_cmp`, as unsigned integers.
+        let ord = |x: f64| {
+            let b = x.to_bits();
+            if b >> 63 == 1 { !b } else { b | (1 << 63) }
+        };
+        let mut keyed: Vec<([u64; 3], u32)> = (0..n)
+            .into_par_iter()
+            .map(|v| (key(v).map(ord), v as u32))
+            .collect();
+        keyed.par_sort_unstable();
+        let order: Vec<u32> = keyed.into_iter().map(|k| k.1).collect();
         let mut s = 0;
         while s < order.len() {
             let mut e = s + 1;
@@ -518,14 +523,42 @@ struct Orientation {
 
 /// Directed edge records `(lo, hi, face, forward)` sorted by edge then face.
 fn edge_records(tris: &[[u32; 3]]) -> Vec<(u32, u32, u32, bool)> {
-    let mut e: Vec<(u32, u32, u32, bool)> = Vec::with_capacity(tris.len() * 3);
+    // Counting sort by the lower vertex (faces in order within a bucket), then each small
+    // bucket sorted by the rest of the record: the same order as a full sort.
+    let nv = tris
+        .iter()
+        .flat_map(|t| t.iter())
+        .map(|&v| v as usize + 1)
+        .max()
+        .unwrap_or(0);
+    let mut start = vec![0u32; nv + 1];
+    for t in tris {
+        for k in 0..3 {
+            let lo = t[k].min(t[(k + 1) % 3]) as usize;
+            start[lo + 1] += 1;
+        }
+    }
+    for i in 0..nv {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut e: Vec<(u32, u32, u32, bool)> = vec![(0, 0, 0, false); tris.len() * 3];
     for (f, t) in tris.iter().enumerate() {
         for k in 0..3 {
             let (a, b) = (t[k], t[(k + 1) % 3]);
-            e.push((a.min(b), a.max(b), f as u32, a < b));
+            let lo = a.min(b) as usize;
+            e[fill[lo] as usize] = (a.min(b), a.max(b), f as u32, a < b);
+            fill[lo] += 1;
         }
     }
-    e.par_sort_unstable();
+    let mut rest: &mut [(u32, u32, u32, bool)] = &mut e;
+    for w in start.windows(2) {
+        let (bucket, tail) = rest.split_at_mut((w[1] - w[0]) as usize);
+        if bucket.len() > 1 {
+            bucket.sort_unstable();
+        }
+        rest = tail;
+    }
     e
 }
 

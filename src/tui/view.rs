@@ -1,5 +1,6 @@
 //! Drawing: `view` renders the whole screen from the [`App`] state alone (no database access).
 
+use crate::vessel::analyze;
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Rect};
 use ratatui::style::Style;
@@ -335,10 +336,23 @@ fn draw_list(app: &App, frame: &mut Frame, rect: Rect) {
 
 /// Width of the label column in the detail pane.
 const LABEL: usize = 11;
+/// Width of the label column of the measurements (their names are longer).
+const MEASURE_LABEL: usize = 17;
 
 /// A `label  value` line: the value's parts are styled and cut to the pane's width.
 fn field(theme: Theme, w: usize, label: &str, parts: Vec<(String, Style)>) -> Line<'static> {
-    let label_w = LABEL.min(w / 2);
+    field_in(theme, w, LABEL, label, parts)
+}
+
+/// [`field`] with a label column of `label_w` characters.
+fn field_in(
+    theme: Theme,
+    w: usize,
+    label_w: usize,
+    label: &str,
+    parts: Vec<(String, Style)>,
+) -> Line<'static> {
+    let label_w = label_w.min(w / 2);
     let label = format!("{} ", fit(label, label_w.saturating_sub(1)));
     let mut spans = vec![Span::styled(label, theme.dim())];
     let mut room = w.saturating_sub(label_w);
@@ -479,7 +493,69 @@ pub fn detail_lines(d: &FindDetail, w: u16, theme: Theme) -> Vec<Line<'static>> 
         lines.extend(text::wrap(desc, w).into_iter().map(Line::from));
     }
 
-    lines.push(Line::default());
+    let mut meas: Vec<Line<'static>> = Vec::new();
+    meas.push(Line::default());
+    meas.push(heading(theme, w, "Measurements"));
+    if d.measurements.is_empty() {
+        meas.push(Line::styled("not measured yet", theme.dim()));
+    }
+    let analysis = d
+        .analyses
+        .iter()
+        .find(|a| a.kind == crate::pipeline::MEASURE_KIND);
+    if let Some(a) = analysis {
+        let shape = a.result["shape"].as_str().unwrap_or("?").replace('_', " ");
+        let mut parts = vec![(shape, theme.normal())];
+        if let Some(c) = a.result["orientation"]["axis_confidence_deg"].as_f64() {
+            parts.push((format!("  axis ±{c:.2}°"), theme.dim()));
+        }
+        meas.push(field_in(theme, w, MEASURE_LABEL, "Shape", parts));
+    }
+    let mut ms: Vec<&crate::catalogue::Measurement> = d.measurements.iter().collect();
+    ms.sort_by_key(|m| analyze::quantity_rank(&m.quantity));
+    for m in ms {
+        meas.push(field_in(
+            theme,
+            w,
+            MEASURE_LABEL,
+            analyze::quantity_label(&m.quantity),
+            vec![(
+                analyze::format_measurement(m.value, &m.unit, m.uncertainty),
+                theme.normal(),
+            )],
+        ));
+    }
+    if let Some(a) = analysis {
+        let flags = a.result["flags"].as_array().cloned().unwrap_or_default();
+        if !flags.is_empty() {
+            meas.push(Line::default());
+            meas.push(heading(theme, w, &format!("Flags ({})", flags.len())));
+            for f in flags {
+                let code = f["code"].as_str().unwrap_or("?").replace('_', " ");
+                let reason = f["reason"].as_str().unwrap_or("").to_string();
+                meas.push(Line::from(vec![
+                    Span::styled("! ", theme.warning()),
+                    Span::styled(truncate(&code, w.saturating_sub(2)), theme.normal()),
+                ]));
+                meas.push(Line::styled(
+                    truncate(&format!("  {reason}"), w),
+                    theme.dim(),
+                ));
+            }
+        }
+        meas.push(Line::styled(
+            truncate(
+                &format!(
+                    "  {} · sherd {} · {}",
+                    a.method, a.software_version, a.created_at
+                ),
+                w,
+            ),
+            theme.dim(),
+        ));
+    }
+    let mut scan_part: Vec<Line<'static>> = Vec::new();
+    scan_part.push(Line::default());
     match d.scans.first() {
         Some(scan) => {
             let title = if d.scans.len() > 1 {
@@ -487,18 +563,18 @@ pub fn detail_lines(d: &FindDetail, w: u16, theme: Theme) -> Vec<Line<'static>> 
             } else {
                 "Scan".to_string()
             };
-            lines.push(heading(theme, w, &title));
-            scan_lines(theme, w, scan, &mut lines);
+            scan_part.push(heading(theme, w, &title));
+            scan_lines(theme, w, scan, &mut scan_part);
             if !scan.warnings.is_empty() {
-                lines.push(Line::default());
-                lines.push(Line::styled(
+                scan_part.push(Line::default());
+                scan_part.push(Line::styled(
                     truncate(&format!("Warnings ({})", scan.warnings.len()), w),
                     theme.warning(),
                 ));
                 for warning in &scan.warnings {
                     for (i, part) in text::wrap(warning, w.saturating_sub(2)).iter().enumerate() {
                         let mark = if i == 0 { "! " } else { "  " };
-                        lines.push(Line::from(vec![
+                        scan_part.push(Line::from(vec![
                             Span::styled(mark, theme.warning()),
                             Span::raw(part.clone()),
                         ]));
@@ -507,30 +583,18 @@ pub fn detail_lines(d: &FindDetail, w: u16, theme: Theme) -> Vec<Line<'static>> 
             }
         }
         None => {
-            lines.push(heading(theme, w, "Scan"));
-            lines.push(Line::styled("no scan recorded", theme.dim()));
+            scan_part.push(heading(theme, w, "Scan"));
+            scan_part.push(Line::styled("no scan recorded", theme.dim()));
         }
     }
 
-    lines.push(Line::default());
-    lines.push(heading(theme, w, "Measurements"));
+    // measured finds show their measurements first, others their scan
     if d.measurements.is_empty() {
-        lines.push(Line::styled("not measured yet", theme.dim()));
-    }
-    for m in &d.measurements {
-        let mut value = format!("{:.1} {}", m.value, m.unit);
-        if let Some(u) = m.uncertainty {
-            value.push_str(&format!(" ± {u:.1}"));
-        }
-        lines.push(field(
-            theme,
-            w,
-            &m.quantity,
-            vec![
-                (value, theme.normal()),
-                (format!("  {}", m.method), theme.dim()),
-            ],
-        ));
+        lines.extend(scan_part);
+        lines.extend(meas);
+    } else {
+        lines.extend(meas);
+        lines.extend(scan_part);
     }
     if !d.figures.is_empty() {
         lines.push(Line::default());

@@ -30,7 +30,7 @@
 //! summation order, a seeded generator, rayon only over independent candidates and
 //! replicates whose results are collected in order).
 
-use glam::DVec3;
+use glam::{DVec3, Vec3A};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -54,7 +54,10 @@ pub struct AxisParams {
     pub seed: u64,
     /// Objects whose bounding-box diagonal is below this (mm) are flagged `too_small`.
     pub min_size_mm: f64,
-    /// Robust residual scale (degrees) above which the object is `not_a_vessel`.
+    /// Robust residual scale (degrees) above which the object is `not_a_vessel`. Measured:
+    /// scanned vessels 0.5–1.4° (Google Scanned Objects bowl, plate, ramekin), real sherd
+    /// point clouds with fracture faces 2.3–3.2° (AAFR pot), non-vessels 12–24° (busts and a
+    /// skull), a triaxial ellipsoid 28°.
     pub max_residual_deg: f64,
 }
 
@@ -68,7 +71,7 @@ impl Default for AxisParams {
             bootstrap_cell_mm: 0.0,
             seed: 0x5eed,
             min_size_mm: 20.0,
-            max_residual_deg: 2.5,
+            max_residual_deg: 5.0,
         }
     }
 }
@@ -164,46 +167,84 @@ const MIN_SAMPLES: usize = 12;
 /// Area-weighted vertex normals smoothed by `iterations` one-ring averages, and vertex areas.
 fn mesh_normals(mesh: &Mesh, iterations: usize) -> (Vec<DVec3>, Vec<DVec3>, Vec<f64>) {
     let nv = mesh.positions.len();
-    let mut normals = vec![DVec3::ZERO; nv];
-    let mut area = vec![0.0; nv];
     let valid: Vec<[usize; 3]> = mesh
         .triangles
-        .iter()
+        .par_iter()
         .filter(|t| t.iter().all(|&i| (i as usize) < nv))
         .map(|t| [t[0] as usize, t[1] as usize, t[2] as usize])
         .collect();
+    // vertex → incident triangles (in triangle order, so that every vertex sums its
+    // triangles in the same order as a sequential scatter would: deterministic, parallel)
+    let mut start = vec![0u32; nv + 1];
     for t in &valid {
-        let (a, b, c) = (
-            mesh.positions[t[0]],
-            mesh.positions[t[1]],
-            mesh.positions[t[2]],
-        );
-        let f = (b - a).cross(c - a);
-        if !f.is_finite() {
-            continue;
-        }
-        let ar = 0.5 * f.length() / 3.0;
         for &i in t {
-            normals[i] += f;
-            area[i] += ar;
+            start[i + 1] += 1;
         }
     }
-    for n in &mut normals {
-        *n = n.normalize_or_zero();
+    for i in 0..nv {
+        start[i + 1] += start[i];
     }
-    let raw = normals.clone();
-    for _ in 0..iterations {
-        let mut acc = vec![DVec3::ZERO; nv];
-        for t in &valid {
-            let s = normals[t[0]] + normals[t[1]] + normals[t[2]];
-            for &i in t {
-                acc[i] += s;
+    let mut fill = start.clone();
+    let mut incident = vec![0u32; start[nv] as usize];
+    for (k, t) in valid.iter().enumerate() {
+        for &i in t {
+            incident[fill[i] as usize] = k as u32;
+            fill[i] += 1;
+        }
+    }
+    // area-weighted face normals (non-finite ones skipped) and a third of the face area
+    let faces: Vec<Option<(DVec3, f64)>> = valid
+        .par_iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| mesh.positions[i]);
+            let f = (b - a).cross(c - a);
+            f.is_finite().then(|| (f, 0.5 * f.length() / 3.0))
+        })
+        .collect();
+    let (normals, area): (Vec<DVec3>, Vec<f64>) = (0..nv)
+        .into_par_iter()
+        .map(|i| {
+            let (mut n, mut ar) = (DVec3::ZERO, 0.0);
+            for &k in &incident[start[i] as usize..start[i + 1] as usize] {
+                if let Some((f, a)) = faces[k as usize] {
+                    n += f;
+                    ar += a;
+                }
             }
-        }
-        for (n, a) in normals.iter_mut().zip(acc) {
-            *n = a.normalize_or_zero();
-        }
+            (n.normalize_or_zero(), ar)
+        })
+        .unzip();
+    let raw = normals.clone();
+    if iterations == 0 {
+        return (raw, normals, area);
     }
+    // The passes run in single precision (half the memory traffic; the smoothed normals
+    // only need to be good to far below the scan noise), in the same fixed order.
+    let vt: Vec<[u32; 3]> = valid
+        .iter()
+        .map(|t| [t[0] as u32, t[1] as u32, t[2] as u32])
+        .collect();
+    let mut cur: Vec<Vec3A> = normals.iter().map(|n| n.as_vec3a()).collect();
+    let mut next = vec![Vec3A::ZERO; nv];
+    let mut tri_sum = vec![Vec3A::ZERO; vt.len()];
+    for _ in 0..iterations {
+        tri_sum
+            .par_iter_mut()
+            .zip(vt.par_iter())
+            .for_each(|(s, t)| *s = cur[t[0] as usize] + cur[t[1] as usize] + cur[t[2] as usize]);
+        next.par_iter_mut().enumerate().for_each(|(i, n)| {
+            let mut acc = Vec3A::ZERO;
+            for &k in &incident[start[i] as usize..start[i + 1] as usize] {
+                acc += tri_sum[k as usize];
+            }
+            *n = acc.normalize_or_zero();
+        });
+        std::mem::swap(&mut cur, &mut next);
+    }
+    let normals: Vec<DVec3> = cur
+        .par_iter()
+        .map(|n| n.as_dvec3().normalize_or_zero())
+        .collect();
     (raw, normals, area)
 }
 
@@ -224,6 +265,60 @@ fn mean_edge(mesh: &Mesh) -> f64 {
         }
     }
     if count == 0 { 0.0 } else { sum / count as f64 }
+}
+
+/// Normals of a point cloud averaged over the neighbours within `radius` (mm), with weights
+/// `1 − d²/radius²` and each neighbour's sign flipped to agree with the point's own normal
+/// (scanner normals are often unoriented). A uniform grid of cell `radius`; points whose
+/// average vanishes keep their own normal. `radius <= 0` returns the given normals.
+fn cloud_normals(pts: &[(DVec3, DVec3)], radius: f64) -> Vec<DVec3> {
+    if radius.is_nan() || radius <= 0.0 || pts.len() < 2 {
+        return pts.iter().map(|p| p.1).collect();
+    }
+    let key = |p: DVec3| (p / radius).floor().as_i64vec3().to_array();
+    let mut order: Vec<([i64; 3], u32)> = pts
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (key(p.0), i as u32))
+        .collect();
+    order.sort_unstable();
+    // cell → range in `order`
+    let mut cells: std::collections::HashMap<[i64; 3], (usize, usize)> =
+        std::collections::HashMap::new();
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i;
+        while j < order.len() && order[j].0 == order[i].0 {
+            j += 1;
+        }
+        cells.insert(order[i].0, (i, j));
+        i = j;
+    }
+    let r2 = radius * radius;
+    pts.par_iter()
+        .map(|&(p, n)| {
+            let k = key(p);
+            let mut acc = DVec3::ZERO;
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        let Some(&(lo, hi)) = cells.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
+                            continue;
+                        };
+                        for &(_, j) in &order[lo..hi] {
+                            let (q, m) = pts[j as usize];
+                            let d2 = p.distance_squared(q);
+                            if d2 < r2 {
+                                let w = 1.0 - d2 / r2;
+                                acc += if m.dot(n) < 0.0 { -m * w } else { m * w };
+                            }
+                        }
+                    }
+                }
+            }
+            acc.try_normalize().unwrap_or(n)
+        })
+        .collect()
 }
 
 /// Build the oriented, normalised samples of a mesh or point cloud.
@@ -250,13 +345,20 @@ pub(crate) fn samples(mesh: &Mesh, params: &AxisParams) -> Result<SampleSet, Ori
             .collect()
     } else {
         let normals = mesh.normals.as_ref().ok_or(OrientError::NoNormals)?;
-        mesh.positions
+        let given: Vec<(DVec3, DVec3)> = mesh
+            .positions
             .iter()
             .zip(normals)
             .filter_map(|(p, n)| {
                 let n = n.as_dvec3().try_normalize()?;
-                p.is_finite().then_some((*p, n, n, 1.0))
+                p.is_finite().then_some((*p, n))
             })
+            .collect();
+        let smooth = cloud_normals(&given, params.smoothing_mm);
+        given
+            .iter()
+            .zip(smooth)
+            .map(|(&(p, n), s)| (p, s, n, 1.0))
             .collect()
     };
     if raw.len() < MIN_SAMPLES {
@@ -456,6 +558,26 @@ fn resid(s: &Sample, a: DVec3, c: DVec3) -> (f64, f64, f64, f64) {
     (s.n.dot(q) / r, np2, r2 / (r2 + R0 * R0), r)
 }
 
+/// The angle residual `e` of [`resid`] and its derivatives along the 4 parameters of
+/// [`refine`]'s steps at zero: the direction tilted along `t1` and `t2` (`c + t1 p0 + t2 p1`,
+/// normalised) and the point moved along them (`a + t1 p2 + t2 p3`). With `q = c × (x − a)`,
+/// `r = |q|`: `de = n·dq / r − e (q·dq) / r²`, `dq = dc × (x − a) − c × da`. `None` on the
+/// axis (where [`resid`] gives 0).
+#[inline]
+fn resid_jacobian(s: &Sample, a: DVec3, c: DVec3, t1: DVec3, t2: DVec3) -> Option<(f64, [f64; 4])> {
+    let xa = s.x - a;
+    let q = c.cross(xa);
+    let r2 = q.length_squared();
+    if r2 < 1e-24 {
+        return None;
+    }
+    let r = r2.sqrt();
+    let e = s.n.dot(q) / r;
+    let dqs = [t1.cross(xa), t2.cross(xa), -c.cross(t1), -c.cross(t2)];
+    let j = dqs.map(|dq| s.n.dot(dq) / r - e * q.dot(dq) / r2);
+    Some((e, j))
+}
+
 /// Tukey biweight for residual `e` and tuning constant `k`.
 #[inline]
 fn tukey(e: f64, k: f64) -> f64 {
@@ -537,7 +659,41 @@ fn mad_scale(samples: &[Sample], a: DVec3, c: DVec3) -> f64 {
     (1.4826 * median(v)).max(2e-5)
 }
 
-/// IRLS with Tukey weights around Levenberg–Marquardt steps over 4 DOF.
+/// The weighted cost `Σ w e²` at the axis `(a, c)` and its Gauss–Newton normal equations
+/// (`JᵀWJ`, `JᵀWe`) over the 4 step parameters of [`refine`], in one pass.
+fn normal_equations(
+    samples: &[Sample],
+    weights: &[f64],
+    a: DVec3,
+    c: DVec3,
+) -> (f64, [[f64; 4]; 4], [f64; 4]) {
+    let (t1, t2) = basis(c);
+    let mut cost = 0.0;
+    let mut hm = [[0.0; 4]; 4];
+    let mut g = [0.0; 4];
+    for (s, &w) in samples.iter().zip(weights) {
+        if w == 0.0 {
+            continue;
+        }
+        let Some((e, j)) = resid_jacobian(s, a, c, t1, t2) else {
+            continue;
+        };
+        cost += w * e * e;
+        for p in 0..4 {
+            let wj = w * j[p];
+            for q in p..4 {
+                hm[p][q] += wj * j[q];
+            }
+            g[p] += wj * e;
+        }
+    }
+    let hm: [[f64; 4]; 4] =
+        std::array::from_fn(|p| std::array::from_fn(|q| if q < p { hm[q][p] } else { hm[p][q] }));
+    (cost, hm, g)
+}
+
+/// IRLS with Tukey weights around Levenberg–Marquardt steps over 4 DOF. Each trial point is
+/// evaluated once: its cost and, for the next step, its normal equations.
 fn refine(
     samples: &[Sample],
     a0: DVec3,
@@ -551,49 +707,14 @@ fn refine(
     for _ in 0..outer_iters {
         let k = 4.685 * sigma;
         let weights = robust_weights(samples, a, c, k);
-        let cost_of = |a: DVec3, c: DVec3| -> f64 {
-            samples
-                .iter()
-                .zip(&weights)
-                .map(|(s, w)| {
-                    let (e, ..) = resid(s, a, c);
-                    w * e * e
-                })
-                .sum()
-        };
         let mut lambda = 1e-3;
-        let mut cost = cost_of(a, c);
+        let (mut cost, mut hm, mut g) = normal_equations(samples, &weights, a, c);
         for _ in 0..lm_iters {
             let (t1, t2) = basis(c);
             let at = |p: [f64; 4]| -> (DVec3, DVec3) {
                 let cc = (c + t1 * p[0] + t2 * p[1]).normalize();
                 (a + t1 * p[2] + t2 * p[3], cc)
             };
-            let h = 1e-7;
-            let dirs: [(DVec3, DVec3); 4] = [
-                at([h, 0.0, 0.0, 0.0]),
-                at([0.0, h, 0.0, 0.0]),
-                at([0.0, 0.0, h, 0.0]),
-                at([0.0, 0.0, 0.0, h]),
-            ];
-            let mut hm = [[0.0; 4]; 4];
-            let mut g = [0.0; 4];
-            for (s, &w) in samples.iter().zip(&weights) {
-                if w == 0.0 {
-                    continue;
-                }
-                let (e, ..) = resid(s, a, c);
-                let mut j = [0.0; 4];
-                for (jk, (ak, ck)) in j.iter_mut().zip(&dirs) {
-                    *jk = (resid(s, *ak, *ck).0 - e) / h;
-                }
-                for p in 0..4 {
-                    for q in 0..4 {
-                        hm[p][q] += w * j[p] * j[q];
-                    }
-                    g[p] += w * j[p] * e;
-                }
-            }
             let mut improved = false;
             for _ in 0..8 {
                 let mut m = hm;
@@ -604,16 +725,21 @@ fn refine(
                     lambda *= 10.0;
                     continue;
                 };
+                // converged: a step this small changes nothing that is reported
+                if step.iter().map(|x| x * x).sum::<f64>() < 1e-22 {
+                    break;
+                }
                 let (na, nc) = at(step);
                 let na = na - nc * na.dot(nc);
-                let ncost = cost_of(na, nc);
+                let (ncost, nhm, ng) = normal_equations(samples, &weights, na, nc);
                 if ncost.is_finite() && ncost <= cost {
-                    let small = step.iter().map(|x| x * x).sum::<f64>() < 1e-22;
                     a = na;
                     c = nc;
                     cost = ncost;
+                    hm = nhm;
+                    g = ng;
                     lambda = (lambda / 3.0).max(1e-9);
-                    improved = !small;
+                    improved = true;
                     break;
                 }
                 lambda *= 4.0;
@@ -843,6 +969,44 @@ pub fn fit_axis(mesh: &Mesh, params: &AxisParams) -> Result<AxisFit, OrientError
     Ok(fit_samples(&set, params))
 }
 
+/// A partial find with a base region: the surface ⟂ the axis (normals within 15° of it)
+/// nearer the axis than the lower quartile of the other surface's radii (a base lies inside
+/// the wall; horizontal break faces and flat lips lie on it) holds more than 8 % of the area,
+/// or the surface ⟂ the axis holds more than 30 % of it in all. Measured (inner fraction):
+/// the base sherd KBS-G21-2 15 %; the rim and body sherds of the sample archive ≤ 1 %;
+/// synthetic body sherds (30°–120° wide, with horizontal break faces) 2.7–5 %.
+fn is_base_sherd(samples: &[Sample], a: DVec3, c: DVec3, wtot: f64) -> bool {
+    let rows: Vec<(bool, f64, f64)> = samples
+        .iter()
+        .map(|s| {
+            let d = s.x - a;
+            let r = (d - c * d.dot(c)).length();
+            (s.n.dot(c).abs() > 0.966, r, s.w)
+        })
+        .collect();
+    let mut other: Vec<(f64, f64)> = rows.iter().filter(|x| !x.0).map(|x| (x.1, x.2)).collect();
+    let fw: f64 = rows.iter().filter(|x| x.0).map(|x| x.2).sum();
+    if fw > 0.3 * wtot {
+        return true;
+    }
+    if other.is_empty() {
+        return false;
+    }
+    other.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let ow: f64 = other.iter().map(|x| x.1).sum();
+    let mut acc = 0.0;
+    let mut q25 = other[0].0;
+    for &(r, w) in &other {
+        acc += w;
+        q25 = r;
+        if acc >= 0.25 * ow {
+            break;
+        }
+    }
+    let inner: f64 = rows.iter().filter(|x| x.0 && x.1 < q25).map(|x| x.2).sum();
+    inner > 0.08 * wtot
+}
+
 /// [`fit_axis`] on prepared samples.
 pub(crate) fn fit_samples(set: &SampleSet, params: &AxisParams) -> AxisFit {
     let samples = &set.samples;
@@ -915,15 +1079,8 @@ pub(crate) fn fit_samples(set: &SampleSet, params: &AxisParams) -> AxisFit {
     {
         flags.push(OrientFlag::NearSpherical);
     }
-    if !complete {
-        let flat: f64 = samples
-            .iter()
-            .filter(|s| s.n.dot(c).abs() > 0.966)
-            .map(|s| s.w)
-            .sum();
-        if flat / wtot.max(1e-300) > 0.3 {
-            flags.push(OrientFlag::BaseSherd);
-        }
+    if !complete && is_base_sherd(samples, a, c, wtot) {
+        flags.push(OrientFlag::BaseSherd);
     }
     let not_vessel = residual_deg > params.max_residual_deg || inlier_fraction < 0.5;
 

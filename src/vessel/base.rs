@@ -7,20 +7,27 @@
 //! 1. **Up (the sign of the axis).** For a find that covers the whole circumference (a
 //!    complete vessel): the closed end is where the surface crosses the axis (floor and
 //!    underside, points closer to the axis than a fifth of the largest radius); up points away
-//!    from it. Without such points (an open tube, a whorl with a hole) and for sherds: a base
-//!    sherd's flat region marks the bottom; otherwise the end where the find is wider is the
-//!    mouth (area-weighted slope of the radius along the axis).
-//! 2. **Base plane.** Perpendicular to the axis at the lowest support along up. The points
-//!    within [`OrientParams::base_band_mm`] of the lowest vertex are fitted with
-//!    `z = z₀ + k r²` (r the distance from the axis) by iteratively trimmed least squares
-//!    (window ±4 residual σ), which gives the plane of a flat base or ring foot without the
-//!    noise bias of the lowest vertex, and the lowest point of a round bottom on the axis.
+//!    from it. Without such points (an open tube, a whorl with a hole) the find stands on the
+//!    end whose support surface (the points within 0.3 mm of the end) reaches farther from the
+//!    axis: the larger support facet of the convex hull ([`UpCue::Support`]). For sherds: a
+//!    base sherd's flat region marks the bottom; otherwise the wall thins towards the mouth,
+//!    or the end where the find is wider is the mouth.
+//! 2. **Base plane: the support plane ⟂ the axis.** From the lowest points (within
+//!    [`OrientParams::base_band_mm`] of a robust lowest point): when they reach out to the
+//!    wall (a flat base or ring foot), a plane is fitted to the standing surface by trimmed
+//!    least squares and the base plane ⟂ the axis touches it where it is lowest — exact on a
+//!    base ⟂ the axis, unbiased by noise, and with no part of the standing surface below it
+//!    when the base is slightly tilted against the axis (hand-made or leaning finds; the tilt
+//!    is reported). Otherwise (a round bottom) `t = z₀ + k r²` is fitted and the base is its
+//!    lowest point on the axis. The kind of base is recorded ([`BaseKind`]): a ring foot is a
+//!    flat support with a recessed, downward-facing underside inside the ring.
 //! 3. **Frame.** origin = axis ∩ base plane, z = up, x chosen by [`Frame::new`].
 //!
 //! Non-vessels (flag `not_a_vessel`) get the principal-axes direction from the axis fit and
 //! the same sign and base rules. All lengths in mm.
 
 use glam::DVec3;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::Frame;
@@ -59,6 +66,25 @@ pub enum UpCue {
     Thinning,
     /// The find widens towards the mouth.
     Widening,
+    /// A complete find open at both ends (a spindle whorl, a tube): it stands on the end
+    /// whose support surface (the points within 0.3 mm of the end) reaches farther from the
+    /// axis, i.e. the larger support facet of the convex hull.
+    Support,
+}
+
+/// What the find stands on (see [`Orientation::base_kind`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BaseKind {
+    /// A flat base: the find stands on a disc.
+    Flat,
+    /// A ring foot: the find stands on a ring around a recessed underside.
+    RingFoot,
+    /// A round (or pointed) bottom: the base plane touches the lowest point on the axis.
+    Round,
+    /// No base in the scan (a sherd without a base region): the base plane is the lowest
+    /// support of the fragment, not the vessel's base.
+    Unknown,
 }
 
 /// The orientation of a find.
@@ -76,6 +102,11 @@ pub struct Orientation {
     pub base_rms_mm: f64,
     /// Which cue gave the up direction.
     pub up_cue: UpCue,
+    /// What kind of base carries the base plane.
+    pub base_kind: BaseKind,
+    /// Tilt (degrees) of the standing surface of a flat base or ring foot against the plane
+    /// ⟂ the axis (0 for an exact vessel; NaN for round or unknown bases).
+    pub base_tilt_deg: f64,
     /// The axis fit's flags.
     pub flags: Vec<OrientFlag>,
 }
@@ -92,7 +123,19 @@ pub fn orient(mesh: &Mesh, params: &OrientParams) -> Result<Orientation, OrientE
         .collect();
     let (up, cue) = up_direction(&pts, mesh, &fit);
     fit.direction = up;
-    let (t0, base_rms) = base_height(&pts, fit.point, up, params.base_band_mm);
+    let support = base_support(&pts, mesh, fit.point, up, params.base_band_mm);
+    let t0 = support.t0;
+    let base_rms = support.rms;
+    let complete = fit.coverage_deg >= 350.0;
+    let base_kind = if complete || fit.flags.contains(&OrientFlag::BaseSherd) {
+        support.kind
+    } else {
+        BaseKind::Unknown
+    };
+    let base_tilt_deg = match base_kind {
+        BaseKind::Flat | BaseKind::RingFoot => support.tilt.atan().to_degrees(),
+        _ => f64::NAN,
+    };
     let base_point = fit.point + up * t0;
     let frame = Frame::new(base_point, up)
         .ok_or_else(|| OrientError::Degenerate("the axis has no direction".into()))?;
@@ -106,6 +149,8 @@ pub fn orient(mesh: &Mesh, params: &OrientParams) -> Result<Orientation, OrientE
         height_mm,
         base_rms_mm: base_rms,
         up_cue: cue,
+        base_kind,
+        base_tilt_deg,
         flags: fit.flags.clone(),
         axis: fit,
     })
@@ -144,6 +189,35 @@ fn up_direction(pts: &[DVec3], mesh: &Mesh, fit: &AxisFit) -> (DVec3, UpCue) {
             if (u - 0.5).abs() > 0.1 {
                 return (if u < 0.5 { c } else { -c }, UpCue::ClosedEnd);
             }
+        }
+    }
+    if complete {
+        // the larger support facet: how far from the axis the points within 0.3 mm of each
+        // end reach (robust: the 98th percentile of their radii)
+        let reach = |lowest: bool| -> f64 {
+            let mut rs: Vec<f64> = tr
+                .iter()
+                .filter(|(t, _)| {
+                    if lowest {
+                        *t <= tmin + 0.3
+                    } else {
+                        *t >= tmax - 0.3
+                    }
+                })
+                .map(|x| x.1)
+                .collect();
+            if rs.len() < 8 {
+                return f64::NAN;
+            }
+            let k = (rs.len() * 98 / 100).min(rs.len() - 1);
+            *rs.select_nth_unstable_by(k, |a, b| a.total_cmp(b)).1
+        };
+        let (r_lo, r_hi) = (reach(true), reach(false));
+        if r_lo > 1.15 * r_hi {
+            return (c, UpCue::Support);
+        }
+        if r_hi > 1.15 * r_lo {
+            return (-c, UpCue::Support);
         }
     }
     if fit.flags.contains(&OrientFlag::BaseSherd) && !mesh.triangles.is_empty() {
@@ -251,75 +325,218 @@ fn thickness_slope(mesh: &Mesh, a: DVec3, c: DVec3) -> Option<f64> {
     (slope.abs() * span > 0.002 * span.max(1.0) && slope.is_finite()).then_some(slope)
 }
 
-/// Height (along `up`, from `a`) of the base plane and the fit's residual RMS.
+/// The support plane found by [`base_support`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Support {
+    /// Height of the base plane along `up` from the axis point.
+    t0: f64,
+    /// Residual RMS of the support fit (NaN with too few points).
+    rms: f64,
+    /// Slope |g| of the standing surface against the plane ⟂ `up` (0 for round bottoms).
+    tilt: f64,
+    kind: BaseKind,
+}
+
+/// Trimmed least-squares plane `t = z0 + gu·u + gv·v` through the lowest points `(u, v, t)`,
+/// started on those within `start` of `t_low`, window ±max(4σ, 0.005) about the plane.
+/// Returns `(z0, gu, gv, σ, inlier mask)`.
+fn trimmed_plane(
+    near: &[(f64, f64, f64)],
+    t_low: f64,
+    start: f64,
+) -> Option<(f64, f64, f64, f64, Vec<bool>)> {
+    let mut keep: Vec<bool> = near.iter().map(|x| x.2 <= t_low + start).collect();
+    let mut out = None;
+    for _ in 0..16 {
+        let n = keep.iter().filter(|k| **k).count();
+        if n < 8 {
+            break;
+        }
+        // centred normal equations
+        let (mut mu, mut mv, mut mt) = (0.0, 0.0, 0.0);
+        for (x, _) in near.iter().zip(&keep).filter(|(_, k)| **k) {
+            mu += x.0;
+            mv += x.1;
+            mt += x.2;
+        }
+        let nf = n as f64;
+        let (mu, mv, mt) = (mu / nf, mv / nf, mt / nf);
+        let (mut suu, mut suv, mut svv, mut sut, mut svt) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (x, _) in near.iter().zip(&keep).filter(|(_, k)| **k) {
+            let (u, v, t) = (x.0 - mu, x.1 - mv, x.2 - mt);
+            suu += u * u;
+            suv += u * v;
+            svv += v * v;
+            sut += u * t;
+            svt += v * t;
+        }
+        let det = suu * svv - suv * suv;
+        let (gu, gv) = if det > 1e-12 * (suu * svv).max(1e-300) && det > 0.0 {
+            ((svv * sut - suv * svt) / det, (suu * svt - suv * sut) / det)
+        } else {
+            (0.0, 0.0)
+        };
+        // a support surface steeper than ~6° to the axis is not a base: keep it level
+        let (gu, gv) = if gu.hypot(gv) > 0.1 {
+            (0.0, 0.0)
+        } else {
+            (gu, gv)
+        };
+        let z0 = mt - gu * mu - gv * mv;
+        let mut ss = 0.0;
+        for (x, _) in near.iter().zip(&keep).filter(|(_, k)| **k) {
+            ss += (x.2 - z0 - gu * x.0 - gv * x.1).powi(2);
+        }
+        let sigma = (ss / nf).sqrt();
+        let w = (4.0 * sigma).max(0.005);
+        let next: Vec<bool> = near
+            .iter()
+            .map(|x| (x.2 - z0 - gu * x.0 - gv * x.1).abs() <= w)
+            .collect();
+        let done = next == keep;
+        out = Some((z0, gu, gv, sigma, next.clone()));
+        keep = next;
+        if done {
+            break;
+        }
+    }
+    out
+}
+
+/// Surface elements (triangles, or points of a cloud with normals) closer to the axis than
+/// `r_max` and higher than `t_min` along `up`: `(all, facing down)` (normal within 45° of
+/// −up).
+fn recess(mesh: &Mesh, a: DVec3, up: DVec3, r_max: f64, t_min: f64) -> (usize, usize) {
+    let test = |p: DVec3, n: Option<DVec3>| -> (usize, usize) {
+        let d = p - a;
+        let t = d.dot(up);
+        if !(t > t_min && (d - up * t).length() < r_max) {
+            return (0, 0);
+        }
+        (1, n.is_some_and(|n| n.dot(up) < -0.7) as usize)
+    };
+    let add = |x: (usize, usize), y: (usize, usize)| (x.0 + y.0, x.1 + y.1);
+    let nv = mesh.positions.len();
+    if !mesh.triangles.is_empty() {
+        mesh.triangles
+            .par_iter()
+            .filter(|t| t.iter().all(|&i| (i as usize) < nv))
+            .map(|t| {
+                let [p0, p1, p2] = t.map(|i| mesh.positions[i as usize]);
+                test(
+                    (p0 + p1 + p2) / 3.0,
+                    (p1 - p0).cross(p2 - p0).try_normalize(),
+                )
+            })
+            .reduce(|| (0, 0), add)
+    } else if let Some(normals) = &mesh.normals {
+        mesh.positions
+            .par_iter()
+            .zip(normals.par_iter())
+            .map(|(p, n)| test(*p, n.as_dvec3().try_normalize()))
+            .reduce(|| (0, 0), add)
+    } else {
+        (0, 0)
+    }
+}
+
+/// The base plane ⟂ `up` (height along `up` from the axis point `a`) and what kind of base
+/// carries it.
 ///
-/// When the points within 0.3 mm of the lowest vertex reach at least half the largest radius
-/// of the band (a flat base or ring foot), the base is a plane ⟂ `up` at the trimmed mean
-/// height of the lowest points (window ±4 σ, σ their RMS, at least 0.005 mm, starting from
-/// those 0.3 mm). Otherwise (a round bottom) `t = z₀ + k r²` is fitted to the band by
-/// trimmed least squares and z₀ is the base.
-fn base_height(pts: &[DVec3], a: DVec3, up: DVec3, band: f64) -> (f64, f64) {
+/// 1. The lowest points: within `band` of a robust lowest height (the `N/5000`-th lowest
+///    point, at least the 3rd, so that a few stray points below the base are ignored).
+/// 2. **Flat or round.** When the lowest 0.3 mm reach at least half the largest radius of the
+///    band (the find stands on a disc or ring), a plane `t = z0 + g·(u, v)` is fitted to the
+///    lowest points by trimmed least squares; its tilt `g` is the (small) deviation of the
+///    standing surface from the fitted axis. The base plane ⟂ the axis is the support plane:
+///    the plane's lowest height over its inliers, so that no part of the standing surface is
+///    below it beyond the noise; on a base exactly ⟂ the axis that is the noise-free plane
+///    itself. Otherwise (a round bottom) `t = z0 + k r²` is fitted by trimmed least squares and
+///    z0, the lowest point on the axis, is the base.
+/// 3. **Ring foot or flat.** A flat support is a ring foot when the support inliers leave a
+///    hole around the axis (their 5 % radius quantile above 30 % of their largest radius)
+///    holding downward-facing surface (normals within 45° of −up) above the plane: the
+///    recessed underside.
+fn base_support(pts: &[DVec3], mesh: &Mesh, a: DVec3, up: DVec3, band: f64) -> Support {
     let band = band.max(0.05);
-    let tr: Vec<(f64, f64)> = pts
+    let (t1, t2) = super::frame::orthonormal_basis(up);
+    let fail = |t0: f64| Support {
+        t0,
+        rms: f64::NAN,
+        tilt: 0.0,
+        kind: BaseKind::Unknown,
+    };
+    let mut ts: Vec<f64> = pts.iter().map(|p| (*p - a).dot(up)).collect();
+    if ts.is_empty() {
+        return fail(0.0);
+    }
+    let k = (ts.len() / 5000).max(2).min(ts.len() - 1);
+    let t_low = *ts.select_nth_unstable_by(k, |x, y| x.total_cmp(y)).1;
+    if !t_low.is_finite() {
+        return fail(0.0);
+    }
+    // (u, v, t, index) of the lowest points
+    let near: Vec<(f64, f64, f64, usize)> = pts
         .iter()
-        .map(|p| {
+        .enumerate()
+        .filter_map(|(i, p)| {
             let d = *p - a;
             let t = d.dot(up);
-            (t, (d - up * t).length_squared())
+            (t <= t_low + band).then(|| (d.dot(t1), d.dot(t2), t, i))
         })
         .collect();
-    let tmin = tr.iter().map(|x| x.0).fold(f64::INFINITY, f64::min);
-    if !tmin.is_finite() {
-        return (0.0, f64::NAN);
-    }
-    let near: Vec<(f64, f64)> = tr.iter().copied().filter(|x| x.0 <= tmin + band).collect();
     if near.len() < 8 {
-        return (tmin, f64::NAN);
+        return fail(t_low);
     }
-    // flat or round: how far from the axis do the lowest 0.3 mm reach?
-    let r2max = near.iter().map(|x| x.1).fold(0.0f64, f64::max);
+    let r2 = |x: &(f64, f64, f64, usize)| x.0 * x.0 + x.1 * x.1;
+    let r2max = near.iter().map(r2).fold(0.0f64, f64::max);
     let mut r2_low: Vec<f64> = near
         .iter()
-        .filter(|x| x.0 <= tmin + 0.3f64.min(band))
-        .map(|x| x.1)
+        .filter(|x| x.2 <= t_low + 0.3f64.min(band))
+        .map(r2)
         .collect();
     r2_low.sort_by(|a, b| a.total_cmp(b));
     let r2_90 = r2_low.get(r2_low.len() * 9 / 10).copied().unwrap_or(r2max);
     if r2_90 >= 0.25 * r2max || r2_low.len() < 8 {
-        // a flat base or ring foot: a constant height, trimmed mean
-        let (mut lo, mut hi) = (tmin, tmin + 0.3f64.min(band));
-        let (mut z0, mut sigma) = (tmin, f64::NAN);
-        for _ in 0..12 {
-            let kept: Vec<f64> = near
-                .iter()
-                .filter(|x| x.0 >= lo && x.0 <= hi)
-                .map(|x| x.0)
-                .collect();
-            if kept.len() < 4 {
-                break;
-            }
-            let m = kept.iter().sum::<f64>() / kept.len() as f64;
-            let s = (kept.iter().map(|t| (t - m).powi(2)).sum::<f64>() / kept.len() as f64).sqrt();
-            let converged = (m - z0).abs() < 1e-6 && (s - sigma).abs() < 1e-6;
-            z0 = m;
-            sigma = s;
-            let w = (4.0 * s).max(0.005);
-            lo = m - w;
-            hi = m + w;
-            if converged {
-                break;
+        let uvt: Vec<(f64, f64, f64)> = near.iter().map(|x| (x.0, x.1, x.2)).collect();
+        let Some((z0, gu, gv, sigma, inl)) = trimmed_plane(&uvt, t_low, 0.3f64.min(band)) else {
+            return fail(t_low);
+        };
+        let mut support = f64::INFINITY;
+        let mut rs: Vec<f64> = Vec::new();
+        for (x, _) in uvt.iter().zip(&inl).filter(|(_, k)| **k) {
+            support = support.min(z0 + gu * x.0 + gv * x.1);
+            rs.push(x.0.hypot(x.1));
+        }
+        if !support.is_finite() {
+            return fail(t_low);
+        }
+        rs.sort_by(|a, b| a.total_cmp(b));
+        let r_in = rs[rs.len() / 20];
+        let r_out = rs[rs.len() - 1];
+        let mut kind = BaseKind::Flat;
+        if r_in > 0.3 * r_out {
+            let (inside, recess) =
+                recess(mesh, a, up, 0.9 * r_in, support + (4.0 * sigma).max(0.05));
+            if recess >= 8 && recess * 20 >= inside {
+                kind = BaseKind::RingFoot;
             }
         }
-        return (z0, sigma);
+        return Support {
+            t0: support,
+            rms: sigma,
+            tilt: gu.hypot(gv),
+            kind,
+        };
     }
     // a round bottom: t = z0 + k r² over the band, trimmed
     let r2lim = r2max.max(1e-12);
-    let (mut qz, mut qk, mut sigma) = (tmin, 0.0, f64::NAN);
+    let (mut qz, mut qk, mut sigma) = (t_low, 0.0, f64::NAN);
     let mut window = band;
     for _ in 0..8 {
         let (mut s, mut su, mut suu, mut st, mut sut) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for &(t, r2) in &near {
-            let u = r2 / r2lim;
+        for x in &near {
+            let (t, u) = (x.2, r2(x) / r2lim);
             if (t - (qz + qk * u)).abs() <= window {
                 s += 1.0;
                 su += u;
@@ -341,8 +558,8 @@ fn base_height(pts: &[DVec3], a: DVec3, up: DVec3, band: f64) -> (f64, f64) {
             qk = 0.0;
         }
         let (mut ss, mut m) = (0.0f64, 0.0f64);
-        for &(t, r2) in &near {
-            let res = t - (qz + qk * r2 / r2lim);
+        for x in &near {
+            let res = x.2 - (qz + qk * r2(x) / r2lim);
             if res.abs() <= window {
                 ss += res * res;
                 m += 1.0;
@@ -351,7 +568,12 @@ fn base_height(pts: &[DVec3], a: DVec3, up: DVec3, band: f64) -> (f64, f64) {
         sigma = (ss / m.max(1.0)).sqrt();
         window = (4.0 * sigma).max(0.005);
     }
-    (qz.max(tmin - 1.0), sigma)
+    Support {
+        t0: qz.max(t_low - 1.0),
+        rms: sigma,
+        tilt: 0.0,
+        kind: BaseKind::Round,
+    }
 }
 
 #[cfg(test)]
@@ -368,7 +590,28 @@ mod tests {
             pts.push(DVec3::new(x, y, 0.02 * (f * 1.7).sin()));
             pts.push(DVec3::new(x, y, 5.0 + f * 0.01));
         }
-        let (z0, _) = base_height(&pts, DVec3::ZERO, DVec3::Z, 1.5);
-        assert!(z0.abs() < 0.005, "{z0}");
+        let s = base_support(&pts, &Mesh::default(), DVec3::ZERO, DVec3::Z, 1.5);
+        assert!(s.t0.abs() < 0.005, "{s:?}");
+        assert_eq!(s.kind, BaseKind::Flat);
+    }
+
+    #[test]
+    fn support_plane_of_a_tilted_disc_touches_its_low_edge() {
+        // a disc of radius 30 mm tilted by 0.2° about x, plus a wall above it
+        let slope = 0.2f64.to_radians().tan();
+        let mut pts = Vec::new();
+        for i in 0..4000 {
+            let f = i as f64;
+            let (x, y) = ((f * 0.37).sin() * 30.0, (f * 0.61).cos() * 30.0);
+            if x.hypot(y) <= 30.0 {
+                pts.push(DVec3::new(x, y, slope * y));
+            }
+            pts.push(DVec3::new(x, y, 5.0 + f * 0.01));
+        }
+        let s = base_support(&pts, &Mesh::default(), DVec3::ZERO, DVec3::Z, 1.5);
+        let lowest = pts.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+        assert!((s.t0 - lowest).abs() < 1e-6, "{s:?} vs {lowest}");
+        assert!((s.tilt - slope).abs() < 1e-9, "{s:?}");
+        assert_eq!(s.kind, BaseKind::Flat);
     }
 }

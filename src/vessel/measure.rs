@@ -8,13 +8,19 @@
 //! Conventions (those of archaeological drawings):
 //! - height: the highest point of the profile above the base plane;
 //! - rim diameter: twice the radius of the outer profile at the top of the lip (for a flat lip
-//!   its outer edge: the outermost point within `top_tolerance_mm` of the top);
+//!   its outer edge): the outer profile's last point when it ends within 1 mm of the top (the
+//!   lip found on the sections), else the outermost point within `top_tolerance_mm` of the top;
 //! - maximum diameter and its height: the widest point of the outer profile;
 //! - neck diameter: the narrowest point of the outer profile between the maximum and the rim,
 //!   when it is narrower than both by more than `neck_min_depth_mm`;
 //! - base diameter: the outer edge of the standing surface (the outermost point of the outer
-//!   profile within `base_tolerance_mm` of the base plane); 0 for a round bottom (a contact
+//!   profile within `base_tolerance_mm` of its lowest point, which is on or just above the
+//!   base plane); 0 for a round bottom (a contact
 //!   narrower than `round_base_max_radius_mm`);
+//! - ring foot inner diameter: the inner edge of the standing ring, when the underside inside
+//!   it rises more than `foot_min_height_mm` above the standing surface;
+//! - wall thickness statistics (min, median, max): along the outer wall from the base edge to
+//!   `lip_exclusion_mm` below the top (the lip is not the wall);
 //! - wall thickness at a height: the distance from the outer profile's point at that height to
 //!   the inner profile (nearest point), which is the thickness along the wall's normal;
 //! - capacity: the volume enclosed by the inner profile, the axis and the plane of the lip top;
@@ -40,6 +46,16 @@ pub struct MeasureParams {
     pub below_rim_mm: f64,
     /// Wall thickness "near the base" is read this far above the base plane's inside floor.
     pub near_base_mm: f64,
+    /// The underside inside a ring foot is raised at least this much above the standing
+    /// surface (mm).
+    pub foot_min_height_mm: f64,
+    /// The wall-thickness statistics (min, median, max) leave out the lip: the top this many
+    /// mm of the profile.
+    pub lip_exclusion_mm: f64,
+    /// The arc-length step the profile was resampled at (a median profile), if it was: the
+    /// edge of the standing surface may then fall between two samples and is reconstructed
+    /// from the wall above it. `None` for exact polylines (drawings, truth).
+    pub sample_step_mm: Option<f64>,
 }
 
 impl Default for MeasureParams {
@@ -51,6 +67,9 @@ impl Default for MeasureParams {
             round_base_max_radius_mm: 3.0,
             below_rim_mm: 10.0,
             near_base_mm: 10.0,
+            lip_exclusion_mm: 3.0,
+            foot_min_height_mm: 0.5,
+            sample_step_mm: None,
         }
     }
 }
@@ -79,6 +98,9 @@ pub struct ProfileMeasurements {
     pub neck_diameter_mm: Option<f64>,
     pub neck_height_mm: Option<f64>,
     pub base_diameter_mm: f64,
+    /// A ring foot's inner diameter: the inner edge of the standing ring, when the underside
+    /// inside it is raised above the standing surface by more than `foot_min_height_mm`.
+    pub base_inner_diameter_mm: Option<f64>,
     /// The vessel stands on a point (round bottom): `base_diameter_mm` is 0.
     pub round_base: bool,
     pub wall_thickness_mm: Option<WallThickness>,
@@ -179,21 +201,160 @@ fn resample(line: &[[f64; 2]], step: f64) -> Vec<[f64; 2]> {
     out
 }
 
-/// Distance from a point to a polyline.
-fn distance_to_polyline(p: [f64; 2], line: &[[f64; 2]]) -> f64 {
-    line.windows(2)
-        .map(|w| {
-            let (a, b) = (w[0], w[1]);
-            let (dx, dz) = (b[0] - a[0], b[1] - a[1]);
-            let len2 = dx * dx + dz * dz;
-            let t = if len2 > 0.0 {
-                (((p[0] - a[0]) * dx + (p[1] - a[1]) * dz) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dz)
-        })
-        .fold(f64::INFINITY, f64::min)
+/// Distance from a point to a segment.
+fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dz) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dz * dz;
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dz) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dz)
+}
+
+/// Nearest-distance queries to a polyline through a uniform grid of its segments (cells of
+/// `CELL_MM`): a query scans rings of cells outwards until the ring is farther than the best
+/// distance found. Exact (the same value as testing every segment).
+struct SegmentGrid<'a> {
+    line: &'a [[f64; 2]],
+    origin: [f64; 2],
+    cell: f64,
+    nx: usize,
+    nz: usize,
+    /// CSR: segments of cell c are `items[start[c]..start[c + 1]]`.
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+const CELL_MM: f64 = 2.0;
+
+impl<'a> SegmentGrid<'a> {
+    fn new(line: &'a [[f64; 2]]) -> SegmentGrid<'a> {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in line {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if !(lo[0].is_finite() && lo[1].is_finite() && hi[0].is_finite() && hi[1].is_finite()) {
+            lo = [0.0; 2];
+            hi = [0.0; 2];
+        }
+        let cell = CELL_MM;
+        let nx = (((hi[0] - lo[0]) / cell) as usize + 1).min(4096);
+        let nz = (((hi[1] - lo[1]) / cell) as usize + 1).min(4096);
+        let cell_of = |v: f64, o: f64, n: usize| (((v - o) / cell) as usize).min(n - 1);
+        let mut cells: Vec<(u32, u32)> = Vec::new();
+        for (i, w) in line.windows(2).enumerate() {
+            let (x0, x1) = (
+                cell_of(w[0][0].min(w[1][0]), lo[0], nx),
+                cell_of(w[0][0].max(w[1][0]), lo[0], nx),
+            );
+            let (z0, z1) = (
+                cell_of(w[0][1].min(w[1][1]), lo[1], nz),
+                cell_of(w[0][1].max(w[1][1]), lo[1], nz),
+            );
+            for z in z0..=z1 {
+                for x in x0..=x1 {
+                    cells.push(((z * nx + x) as u32, i as u32));
+                }
+            }
+        }
+        cells.sort_unstable();
+        let mut start = vec![0u32; nx * nz + 1];
+        for (c, _) in &cells {
+            start[*c as usize + 1] += 1;
+        }
+        for c in 0..nx * nz {
+            start[c + 1] += start[c];
+        }
+        SegmentGrid {
+            line,
+            origin: lo,
+            cell,
+            nx,
+            nz,
+            start,
+            items: cells.into_iter().map(|(_, i)| i).collect(),
+        }
+    }
+
+    fn distance(&self, p: [f64; 2]) -> f64 {
+        if self.line.len() < 2 || !(p[0].is_finite() && p[1].is_finite()) {
+            return f64::INFINITY;
+        }
+        let fx = ((p[0] - self.origin[0]) / self.cell).floor();
+        let fz = ((p[1] - self.origin[1]) / self.cell).floor();
+        let cx = fx.clamp(0.0, (self.nx - 1) as f64) as i64;
+        let cz = fz.clamp(0.0, (self.nz - 1) as f64) as i64;
+        // distance from p to the grid's box (rings start counting from the clamped cell)
+        let outside = {
+            let dx = (self.origin[0] - p[0])
+                .max(p[0] - (self.origin[0] + self.nx as f64 * self.cell))
+                .max(0.0);
+            let dz = (self.origin[1] - p[1])
+                .max(p[1] - (self.origin[1] + self.nz as f64 * self.cell))
+                .max(0.0);
+            dx.hypot(dz)
+        };
+        let mut best = f64::INFINITY;
+        let max_ring = self.nx.max(self.nz) as i64;
+        for ring in 0..=max_ring {
+            // every cell of this ring is at least (ring - 1) cells and `outside` away from p
+            if best.is_finite() && outside.max((ring - 1).max(0) as f64 * self.cell) > best {
+                break;
+            }
+            for z in (cz - ring)..=(cz + ring) {
+                if z < 0 || z >= self.nz as i64 {
+                    continue;
+                }
+                let on_edge = z == cz - ring || z == cz + ring;
+                let mut x = cx - ring;
+                while x <= cx + ring {
+                    if x >= 0 && x < self.nx as i64 {
+                        let c = z as usize * self.nx + x as usize;
+                        for &i in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
+                            let i = i as usize;
+                            best = best.min(segment_distance(p, self.line[i], self.line[i + 1]));
+                        }
+                    }
+                    x += if on_edge || ring == 0 { 1 } else { 2 * ring };
+                }
+            }
+        }
+        best
+    }
+}
+
+/// The outer edge of the standing surface, sharpened: the sampled profile's last point within
+/// `tol` of the base plane lies up to one sample before the edge, so the wall just above it
+/// (from the next point to the first one at least 1 mm higher) is extended down to the
+/// standing surface's height `zb`.
+/// Exact for a sharp edge and a straight wall; the result stays between the last contact
+/// point and the next point, and only a gap of at most one sample `step` is bridged.
+fn base_edge(outer: &[[f64; 2]], contact_r: f64, tol: f64, zb: f64, step: f64) -> f64 {
+    let Some(j) = outer.iter().rposition(|p| p[1] <= tol && p[0] >= contact_r) else {
+        return contact_r;
+    };
+    let Some(&c) = outer.get(j + 1) else {
+        return contact_r;
+    };
+    let a = outer[j];
+    if c[1] <= a[1] || (c[0] - a[0]).hypot(c[1] - a[1]) > 1.01 * step {
+        return contact_r;
+    }
+    let Some(d) = outer[j + 1..].iter().find(|p| p[1] >= c[1] + 1.0) else {
+        return contact_r;
+    };
+    let slope = (d[0] - c[0]) / (d[1] - c[1]);
+    let r0 = c[0] - slope * (c[1] - zb);
+    if r0.is_finite() && r0 >= contact_r && r0 <= c[0].max(contact_r) {
+        r0
+    } else {
+        contact_r
+    }
 }
 
 /// Measure a vessel from its outer and inner profiles (see the module documentation).
@@ -212,12 +373,20 @@ pub fn measure_profile(
         .map(|p| p[1])
         .fold(f64::NEG_INFINITY, f64::max);
     let height = top;
-    // rim: the outermost outer point at the top
-    let rim_r = outer
-        .iter()
-        .filter(|p| p[1] >= top - params.top_tolerance_mm)
-        .map(|p| p[0])
-        .fold(0.0, f64::max);
+    // rim: the end of the outer profile when it ends at the lip (profiles from
+    // `extract_profile` do: the lip was found on the section), else the outermost outer
+    // point at the top
+    let last = outer[outer.len() - 1];
+    let ends_at_lip = last[1] >= top - LIP_ZONE_MM;
+    let rim_r = if ends_at_lip {
+        last[0]
+    } else {
+        outer
+            .iter()
+            .filter(|p| p[1] >= top - params.top_tolerance_mm)
+            .map(|p| p[0])
+            .fold(0.0, f64::max)
+    };
     // widest point of the outer profile
     let (imax, pmax) =
         outer.iter().enumerate().fold(
@@ -227,10 +396,14 @@ pub fn measure_profile(
             },
         );
     // neck: narrowest outer point between the widest point and the rim
-    let itop = outer
-        .iter()
-        .rposition(|p| p[1] >= top - params.top_tolerance_mm)
-        .unwrap_or(outer.len() - 1);
+    let itop = if ends_at_lip {
+        outer.len() - 1
+    } else {
+        outer
+            .iter()
+            .rposition(|p| p[1] >= top - params.top_tolerance_mm)
+            .unwrap_or(outer.len() - 1)
+    };
     let neck = if imax < itop {
         outer[imax..=itop]
             .iter()
@@ -244,29 +417,56 @@ pub fn measure_profile(
     } else {
         None
     };
+    // the standing surface: within the tolerance of the profile's lowest point (the base
+    // plane may be a support plane a little below the mean surface of a noisy or leaning base)
+    let zb = outer
+        .iter()
+        .map(|p| p[1])
+        .fold(f64::INFINITY, f64::min)
+        .max(0.0);
+    let base_tol = zb + params.base_tolerance_mm;
     let contact_r = outer
         .iter()
-        .filter(|p| p[1] <= params.base_tolerance_mm)
+        .filter(|p| p[1] <= base_tol)
         .map(|p| p[0])
         .fold(0.0, f64::max);
+    let contact_r = match params.sample_step_mm {
+        Some(step) => base_edge(outer, contact_r, base_tol, zb, step),
+        None => contact_r,
+    };
     let round_base = contact_r < params.round_base_max_radius_mm;
     let base_r = if round_base { 0.0 } else { contact_r };
+    // ring foot: the standing band [r_in, r_out] has a raised underside inside it
+    let foot_inner = (!round_base)
+        .then(|| {
+            let stand: Vec<usize> = (0..outer.len())
+                .filter(|&i| outer[i][1] <= base_tol)
+                .collect();
+            let first = *stand.first()?;
+            let r_in = outer[first][0];
+            let raised = outer[..first]
+                .iter()
+                .any(|p| p[1] > zb + params.foot_min_height_mm);
+            (raised && r_in > params.round_base_max_radius_mm && r_in < base_r).then_some(r_in)
+        })
+        .flatten();
 
     // wall thickness along the outer wall (from the base edge to the lip), nearest inner point
     let wall_from = outer
         .iter()
-        .position(|p| p[1] > params.base_tolerance_mm && p[0] >= base_r * 0.5)
+        .position(|p| p[1] > base_tol && p[0] >= base_r * 0.5)
         .unwrap_or(1)
         .saturating_sub(1);
     // the outer wall sampled every `WALL_STEP_MM` of arc length
+    let grid = SegmentGrid::new(inner);
     let mut t: Vec<f64> = resample(&outer[wall_from..=itop], WALL_STEP_MM)
         .into_iter()
-        .filter(|p| p[1] > params.base_tolerance_mm && p[1] < top - params.top_tolerance_mm)
-        .map(|p| distance_to_polyline(p, inner))
+        .filter(|p| {
+            p[1] > base_tol && p[1] < top - params.lip_exclusion_mm.max(params.top_tolerance_mm)
+        })
+        .map(|p| grid.distance(p))
         .collect();
-    let at = |z: f64| {
-        radius_at(&outer[wall_from..=itop], z).map(|(r, _)| distance_to_polyline([r, z], inner))
-    };
+    let at = |z: f64| radius_at(&outer[wall_from..=itop], z).map(|(r, _)| grid.distance([r, z]));
     t.sort_by(f64::total_cmp);
     let wall = (!t.is_empty()).then(|| WallThickness {
         min: t[0],
@@ -302,6 +502,7 @@ pub fn measure_profile(
         neck_diameter_mm: neck.map(|n| 2.0 * n[0]),
         neck_height_mm: neck.map(|n| n[1]),
         base_diameter_mm: 2.0 * base_r,
+        base_inner_diameter_mm: foot_inner.map(|r| 2.0 * r),
         round_base,
         wall_thickness_mm: wall,
         capacity_ml,
@@ -340,6 +541,28 @@ mod tests {
         assert!((w.median - 5.0).abs() < 1e-9, "{w:?}");
         assert!((w.below_rim.unwrap() - 5.0).abs() < 1e-9);
         assert!((revolved_area(&o) - (pi * 2500.0 + 2.0 * pi * 50.0 * 100.0)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn grid_distance_is_exact() {
+        let mut line = Vec::new();
+        for k in 0..400 {
+            let t = k as f64 * 0.05;
+            line.push([40.0 + 10.0 * t.sin(), 3.0 * t + 0.7 * (3.0 * t).cos()]);
+        }
+        let g = SegmentGrid::new(&line);
+        let brute = |p: [f64; 2]| {
+            line.windows(2)
+                .map(|w| segment_distance(p, w[0], w[1]))
+                .fold(f64::INFINITY, f64::min)
+        };
+        for k in 0..500 {
+            let p = [
+                20.0 + (k as f64 * 0.37) % 45.0,
+                -10.0 + (k as f64 * 1.13) % 80.0,
+            ];
+            assert_eq!(g.distance(p), brute(p), "{p:?}");
+        }
     }
 
     #[test]

@@ -4,6 +4,7 @@
 //! Everything here is pure geometry on a [`Mesh`](crate::mesh::Mesh) in millimetres:
 //! (mesh, parameters) → values, deterministic, parallel inside.
 
+pub mod analyze;
 pub mod axis;
 pub mod base;
 pub mod frame;
@@ -11,5 +12,6 @@ pub mod measure;
 pub mod profile;
 pub mod section;
 
+pub use analyze::{Analysis, AnalysisParams, analyze};
 pub use base::{Orientation, orient};
 pub use frame::Frame;

@@ -99,6 +99,8 @@ pub struct AngleSection {
     pub lip: [f64; 2],
     /// The section was a closed loop (a sherd or a piece not reaching the axis).
     pub closed: bool,
+    /// The top of the section is a flat face (a flat lip, or on a sherd possibly a break).
+    pub flat_top: bool,
 }
 
 /// The profile of a find in its vessel frame: (r, z) in mm, z = 0 on the base plane.
@@ -127,6 +129,8 @@ pub struct Profile {
     pub lip: [f64; 2],
     /// Lowest and highest lip z over the angles (mm).
     pub lip_z_range_mm: [f64; 2],
+    /// Fraction of the angles whose top is a flat face (a flat lip, or a horizontal break).
+    pub flat_top_fraction: f64,
     /// The angles that gave a section (degrees, in increasing order).
     pub angles_deg: Vec<f64>,
     /// The vertices cover the full circle.
@@ -165,7 +169,7 @@ fn angular_range(mut deg: Vec<f64>) -> Option<(f64, f64, f64)> {
     if deg.is_empty() {
         return None;
     }
-    deg.sort_unstable_by(f64::total_cmp);
+    deg.par_sort_unstable_by(f64::total_cmp);
     let n = deg.len();
     // gap after element i (to the next, circularly)
     let mut best = (deg[0] + 360.0 - deg[n - 1], n - 1);
@@ -397,8 +401,8 @@ fn refine_top(c: &[DVec2], top: usize, run: &[usize]) -> usize {
         .unwrap_or(top)
 }
 
-/// One angle's walls: outer (base → lip), inner (lip → floor), the lip, closed loop.
-type Walls = (Vec<DVec2>, Vec<DVec2>, DVec2, bool);
+/// One angle's walls: outer (base → lip), inner (lip → floor), the lip, closed loop, flat top.
+type Walls = (Vec<DVec2>, Vec<DVec2>, DVec2, bool, bool);
 
 /// Split one angle's curves into its [`Walls`].
 fn split_walls(curves: Vec<(Vec<DVec2>, bool)>, tol: f64) -> Option<Walls> {
@@ -446,7 +450,7 @@ fn split_walls(curves: Vec<(Vec<DVec2>, bool)>, tol: f64) -> Option<Walls> {
     if !closed {
         let outer = c[..=lip_i].to_vec();
         let inner = c[lip_i..].to_vec();
-        return Some((outer, inner, lip, false));
+        return Some((outer, inner, lip, false, flat));
     }
     // closed: rotate to the lip, cut at the bottom (flat: its outer and inner edges)
     c.rotate_left(lip_i);
@@ -474,7 +478,7 @@ fn split_walls(curves: Vec<(Vec<DVec2>, bool)>, tol: f64) -> Option<Walls> {
     let inner: Vec<DVec2> = c[inner_start..=inner_end].to_vec();
     let mut outer: Vec<DVec2> = c[outer_start..].to_vec();
     outer.push(c[0]);
-    Some((outer, inner, lip, true))
+    Some((outer, inner, lip, true, flat))
 }
 
 /// Resample a curve by arc length from its first point every `step` (plus nothing else).
@@ -746,7 +750,7 @@ pub fn extract_profile(
         })
         .collect();
     let index = SectionIndex::new(mesh);
-    let sections = index.sections(&planes);
+    let sections = index.sections_about_axis(o, axis, &planes);
 
     // 3. walls per angle
     let walls: Vec<Option<Walls>> = sections
@@ -777,10 +781,12 @@ pub fn extract_profile(
     let mut inner_ends = Vec::new();
     let mut lips = Vec::new();
     let mut per_angle = Vec::new();
+    let mut flat_tops = 0usize;
     for (a, w) in angles.iter().zip(walls) {
-        let Some((outer, inner, lip, closed)) = w else {
+        let Some((outer, inner, lip, closed, flat)) = w else {
             continue;
         };
+        flat_tops += usize::from(flat);
         let mut from_lip: Vec<DVec2> = outer.clone();
         from_lip.reverse();
         outers.push(resample(&from_lip, params.step_mm));
@@ -796,6 +802,7 @@ pub fn extract_profile(
                 inner: pairs(&inner),
                 lip: [lip.x, lip.y],
                 closed,
+                flat_top: flat,
             });
         }
     }
@@ -830,6 +837,7 @@ pub fn extract_profile(
         inner_count: mi.count,
         lip,
         lip_z_range_mm,
+        flat_top_fraction: flat_tops as f64 / lips.len() as f64,
         angles_deg: kept_angles,
         complete,
         angular_range_deg: [start, end],
@@ -885,7 +893,7 @@ mod tests {
         ];
         let mut rev = c.clone();
         rev.reverse();
-        let (o, i, lip, closed) = split_walls(vec![(rev, false)], 0.1).unwrap();
+        let (o, i, lip, closed, _) = split_walls(vec![(rev, false)], 0.1).unwrap();
         assert!(!closed);
         assert_eq!(lip, DVec2::new(9.0, 10.5));
         assert_eq!(o.first(), Some(&DVec2::ZERO));

@@ -112,14 +112,14 @@ pub struct SectionIndex<'a> {
     mesh: &'a Mesh,
     /// Triangles that can be crossed (valid indices, distinct vertices).
     valid: Vec<u32>,
-    /// Distinct undirected edges, sorted (`edge_key`).
-    edges: Vec<u64>,
-    /// How many valid triangles use each edge (1 boundary, 2 manifold, more: non-manifold).
-    edge_use: Vec<u32>,
+    /// Distinct undirected edges (sorted `edge_key`s) with the number of valid triangles using
+    /// each (1 boundary, 2 manifold, more: non-manifold); built on first use, since sections
+    /// do not need it.
+    edges: std::sync::OnceLock<(Vec<u64>, Vec<u32>)>,
 }
 
 impl<'a> SectionIndex<'a> {
-    /// Build the edge map: O(F log F), parallel sort.
+    /// Build the index: O(F), parallel (the edge statistics are built on first use).
     pub fn new(mesh: &'a Mesh) -> SectionIndex<'a> {
         let n = mesh.positions.len();
         let valid: Vec<u32> = (0..mesh.triangles.len())
@@ -127,32 +127,40 @@ impl<'a> SectionIndex<'a> {
             .filter(|&t| valid_triangle(&mesh.triangles[t], n))
             .map(|t| t as u32)
             .collect();
-        let mut keys: Vec<u64> = valid
-            .par_iter()
-            .flat_map_iter(|&t| {
-                let [a, b, c] = mesh.triangles[t as usize];
-                [edge_key(a, b), edge_key(b, c), edge_key(c, a)]
-            })
-            .collect();
-        keys.par_sort_unstable();
-        let mut edges = Vec::with_capacity(keys.len() / 2 + 1);
-        let mut edge_use: Vec<u32> = Vec::with_capacity(keys.len() / 2 + 1);
-        for k in keys {
-            if edges.last() == Some(&k) {
-                if let Some(u) = edge_use.last_mut() {
-                    *u += 1;
-                }
-            } else {
-                edges.push(k);
-                edge_use.push(1);
-            }
-        }
         SectionIndex {
             mesh,
             valid,
-            edges,
-            edge_use,
+            edges: std::sync::OnceLock::new(),
         }
+    }
+
+    /// The distinct edges and their use counts: O(F log F), parallel sort.
+    fn edge_map(&self) -> &(Vec<u64>, Vec<u32>) {
+        self.edges.get_or_init(|| {
+            let tris = &self.mesh.triangles;
+            let mut keys: Vec<u64> = self
+                .valid
+                .par_iter()
+                .flat_map_iter(|&t| {
+                    let [a, b, c] = tris[t as usize];
+                    [edge_key(a, b), edge_key(b, c), edge_key(c, a)]
+                })
+                .collect();
+            keys.par_sort_unstable();
+            let mut edges = Vec::with_capacity(keys.len() / 2 + 1);
+            let mut edge_use: Vec<u32> = Vec::with_capacity(keys.len() / 2 + 1);
+            for k in keys {
+                if edges.last() == Some(&k) {
+                    if let Some(u) = edge_use.last_mut() {
+                        *u += 1;
+                    }
+                } else {
+                    edges.push(k);
+                    edge_use.push(1);
+                }
+            }
+            (edges, edge_use)
+        })
     }
 
     /// The mesh this index was built on.
@@ -162,13 +170,14 @@ impl<'a> SectionIndex<'a> {
 
     /// Number of distinct edges.
     pub fn edge_count(&self) -> usize {
-        self.edges.len()
+        self.edge_map().0.len()
     }
 
     /// Number of edges used by one triangle (boundary) and by more than two (non-manifold).
     pub fn boundary_and_nonmanifold_edges(&self) -> (usize, usize) {
-        let b = self.edge_use.iter().filter(|&&u| u == 1).count();
-        let nm = self.edge_use.iter().filter(|&&u| u > 2).count();
+        let edge_use = &self.edge_map().1;
+        let b = edge_use.iter().filter(|&&u| u == 1).count();
+        let nm = edge_use.iter().filter(|&&u| u > 2).count();
         (b, nm)
     }
 
@@ -184,6 +193,159 @@ impl<'a> SectionIndex<'a> {
             .par_iter()
             .map(|p| section_core(self.mesh, p, Some(&self.valid), false))
             .collect()
+    }
+
+    /// The sections by many planes that all contain the line through `point` along `axis`
+    /// (a pencil of planes, as for the profile sections through a vessel's axis), in the
+    /// order given. The results equal [`SectionIndex::sections`] bit for bit; the triangles
+    /// are first sorted out by their angle about the axis, so each plane only walks the
+    /// triangles it can cross. A plane that does not contain the line (beyond rounding) is
+    /// computed over all triangles.
+    pub fn sections_about_axis(&self, point: DVec3, axis: DVec3, planes: &[Plane]) -> Vec<Section> {
+        let lists = self.pencil_candidates(point, axis, planes);
+        planes
+            .par_iter()
+            .zip(lists.par_iter())
+            .map(|(p, l)| match l {
+                Some(l) => section_of(self.mesh, p, l),
+                None => section_core(self.mesh, p, Some(&self.valid), false),
+            })
+            .collect()
+    }
+
+    /// Per plane: the valid triangles (in order) that can be crossed by it, `None` for a plane
+    /// that does not contain the line (all triangles are tried).
+    ///
+    /// A vertex at angle `φ` about the axis has `d = r sin(ψ − φ)` (up to rounding) for a
+    /// plane through the axis at angle `ψ`. A triangle whose vertices are all at least
+    /// `r_min` from the axis and span less than 90° about it covers exactly the angles between
+    /// its vertices; when neither `ψ` nor `ψ + π` is within that range widened by `δ`, all
+    /// three `d` have one sign and |d| ≥ r_min sin δ, far above the rounding, so the triangle
+    /// is not crossed. Other triangles (near the axis, wide, non-finite) go to every plane.
+    fn pencil_candidates(
+        &self,
+        point: DVec3,
+        axis: DVec3,
+        planes: &[Plane],
+    ) -> Vec<Option<Vec<u32>>> {
+        use std::f64::consts::{FRAC_PI_2, PI, TAU};
+        let none = || planes.iter().map(|_| None).collect();
+        let Some(axis) = axis.try_normalize() else {
+            return none();
+        };
+        if !point.is_finite() || planes.is_empty() {
+            return none();
+        }
+        let pos = &self.mesh.positions;
+        let (e1, e2) = super::frame::orthonormal_basis(axis);
+        let reach = pos
+            .par_iter()
+            .map(|p| (*p - point).length())
+            .filter(|l| l.is_finite())
+            .reduce(|| 0.0, f64::max);
+        if reach <= 0.0 {
+            return none();
+        }
+        let tol = 1e-12 * reach;
+        let r_min = 1e-4 * reach;
+        const DELTA: f64 = 1e-6;
+        // (angle of the plane's in-plane direction mod π, plane index) for pencil planes
+        let mut psi: Vec<(f64, usize)> = Vec::new();
+        let mut in_pencil = vec![false; planes.len()];
+        for (k, pl) in planes.iter().enumerate() {
+            let n = pl.normal;
+            let nl = n.length();
+            if !(nl > 0.0 && n.is_finite() && pl.point.is_finite()) {
+                continue;
+            }
+            if n.dot(axis).abs() > 1e-12 * nl || (pl.point - point).dot(n).abs() > tol * nl {
+                continue;
+            }
+            let u = axis.cross(n);
+            let a = u.dot(e2).atan2(u.dot(e1)).rem_euclid(PI);
+            if a.is_finite() {
+                psi.push((a, k));
+                in_pencil[k] = true;
+            }
+        }
+        if psi.is_empty() {
+            return none();
+        }
+        psi.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        // per vertex: angle about the axis, NaN near the axis or when not finite
+        let phi: Vec<f64> = pos
+            .par_iter()
+            .map(|p| {
+                let d = *p - point;
+                let (x, y) = (d.dot(e1), d.dot(e2));
+                if x.is_finite() && y.is_finite() && x.hypot(y) >= r_min {
+                    y.atan2(x)
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect();
+        let tris = &self.mesh.triangles;
+        let wrap = |a: f64| {
+            let a = (a + PI).rem_euclid(TAU) - PI;
+            if a.is_finite() { a } else { f64::NAN }
+        };
+        // planes (indices into `psi`) whose angle mod π lies in [lo, hi] (hi − lo < π)
+        let hits = |lo: f64, hi: f64, out: &mut Vec<usize>| {
+            for shift in [0.0, PI] {
+                // ψ + shift ∈ [lo', hi'] with lo' = lo mod π
+                let l = lo - shift;
+                let h = hi - shift;
+                let i0 = psi.partition_point(|x| x.0 < l);
+                let i1 = psi.partition_point(|x| x.0 <= h);
+                out.extend(i0..i1.max(i0));
+            }
+        };
+        let chunks: Vec<Vec<(u32, u32)>> = self
+            .valid
+            .par_chunks(CHUNK)
+            .map(|chunk| {
+                let mut out: Vec<(u32, u32)> = Vec::new();
+                let mut ks: Vec<usize> = Vec::new();
+                for &t in chunk {
+                    let [a, b, c] = tris[t as usize];
+                    let f0 = phi[a as usize];
+                    let d1 = wrap(phi[b as usize] - f0);
+                    let d2 = wrap(phi[c as usize] - f0);
+                    let lo = 0f64.min(d1).min(d2);
+                    let hi = 0f64.max(d1).max(d2);
+                    ks.clear();
+                    if f0.is_finite() && d1.is_finite() && d2.is_finite() && hi - lo < FRAC_PI_2 {
+                        let lo2 = (f0 + lo - DELTA).rem_euclid(PI);
+                        let hi2 = lo2 + (hi - lo) + 2.0 * DELTA;
+                        // [lo2, hi2] ⊂ [0, 2π): ψ ∈ [0, π) and ψ + π
+                        hits(lo2, hi2, &mut ks);
+                        ks.sort_unstable();
+                        ks.dedup();
+                        for &k in &ks {
+                            out.push((psi[k].1 as u32, t));
+                        }
+                    } else {
+                        for &(_, k) in &psi {
+                            out.push((k as u32, t));
+                        }
+                    }
+                }
+                out
+            })
+            .collect();
+        let mut lists: Vec<Option<Vec<u32>>> = in_pencil
+            .iter()
+            .map(|&p| if p { Some(Vec::new()) } else { None })
+            .collect();
+        for chunk in chunks {
+            for (k, t) in chunk {
+                if let Some(Some(l)) = lists.get_mut(k as usize) {
+                    l.push(t);
+                }
+            }
+        }
+        lists
     }
 }
 
@@ -203,9 +365,9 @@ const CHUNK: usize = 1 << 15;
 
 /// The crossing point on edge (a, b), canonical order (lower index first).
 #[inline]
-fn crossing(pos: &[DVec3], d: &[f64], a: u32, b: u32) -> DVec3 {
+fn crossing(pos: &[DVec3], d: &impl Fn(u32) -> f64, a: u32, b: u32) -> DVec3 {
     let (u, v) = if a < b { (a, b) } else { (b, a) };
-    let (du, dv) = (d[u as usize], d[v as usize]);
+    let (du, dv) = (d(u), d(v));
     let (pu, pv) = (pos[u as usize], pos[v as usize]);
     // a vertex on the plane is the crossing point itself, bit for bit
     if du == 0.0 {
@@ -224,8 +386,13 @@ fn crossing(pos: &[DVec3], d: &[f64], a: u32, b: u32) -> DVec3 {
 
 /// The segment of triangle `tri` if it crosses the plane.
 #[inline]
-fn triangle_segment(pos: &[DVec3], d: &[f64], normal: DVec3, tri: [u32; 3]) -> Option<Seg> {
-    let s = tri.map(|v| d[v as usize] >= 0.0);
+fn triangle_segment(
+    pos: &[DVec3],
+    d: &impl Fn(u32) -> f64,
+    normal: DVec3,
+    tri: [u32; 3],
+) -> Option<Seg> {
+    let s = tri.map(|v| d(v) >= 0.0);
     let npos = s.iter().filter(|&&x| x).count();
     if npos == 0 || npos == 3 {
         return None;
@@ -272,6 +439,7 @@ fn section_core(mesh: &Mesh, plane: &Plane, valid: Option<&[u32]>, parallel: boo
         pos.iter().map(|p| (*p - o).dot(nrm)).collect()
     };
     let tris = &mesh.triangles;
+    let d = |v: u32| d[v as usize];
     let segs: Vec<Seg> = match valid {
         Some(valid) => {
             let f = |chunk: &[u32]| -> Vec<Seg> {
@@ -301,6 +469,19 @@ fn section_core(mesh: &Mesh, plane: &Plane, valid: Option<&[u32]>, parallel: boo
             }
         }
     };
+    chain(&segs)
+}
+
+/// The section by `plane` over the valid triangles `tris` only (serial): the signed distances
+/// are evaluated per crossed-triangle vertex, with the same arithmetic as [`section_core`].
+fn section_of(mesh: &Mesh, plane: &Plane, tris: &[u32]) -> Section {
+    let pos = &mesh.positions;
+    let (o, nrm) = (plane.point, plane.normal);
+    let d = |v: u32| (pos[v as usize] - o).dot(nrm);
+    let segs: Vec<Seg> = tris
+        .iter()
+        .filter_map(|&t| triangle_segment(pos, &d, nrm, mesh.triangles[t as usize]))
+        .collect();
     chain(&segs)
 }
 
@@ -449,6 +630,49 @@ mod tests {
             triangles: vec![[0, 1, 2], [0, 2, 3]],
             ..Default::default()
         }
+    }
+
+    #[test]
+    fn pencil_sections_equal_full_sections() {
+        // a UV sphere moved off the origin and a pencil through a tilted line near its
+        // centre (crossing the surface at the line's ends), plus planes off the pencil
+        let mut m = crate::synth::uv_sphere(30.0, 40, 80);
+        for p in &mut m.positions {
+            *p += DVec3::new(3.0, -2.0, 1.5);
+        }
+        let point = DVec3::new(3.2, -1.9, 1.0);
+        let axis = DVec3::new(0.1, 0.2, 1.0).normalize();
+        let (e1, e2) = crate::vessel::frame::orthonormal_basis(axis);
+        let mut planes: Vec<Plane> = (0..36)
+            .map(|k| {
+                let (sn, cs) = (k as f64 * 10.0f64.to_radians()).sin_cos();
+                let u = e1 * cs + e2 * sn;
+                Plane {
+                    point: point + axis * (k as f64 - 10.0),
+                    normal: u.cross(axis),
+                }
+            })
+            .collect();
+        planes.push(Plane {
+            point: point + e1,
+            normal: e2,
+        });
+        planes.push(Plane {
+            point,
+            normal: (e2 + axis * 0.01).normalize(),
+        });
+        // through a vertex (d = 0 exactly)
+        let v = m.positions[100];
+        planes.push(Plane {
+            point: v,
+            normal: (v - point).cross(axis),
+        });
+        let idx = SectionIndex::new(&m);
+        let full = idx.sections(&planes);
+        let pencil = idx.sections_about_axis(point, axis, &planes);
+        assert_eq!(full, pencil);
+        assert!(full.iter().all(|s| !s.polylines.is_empty()));
+        assert_eq!(idx.sections_about_axis(point, DVec3::ZERO, &planes), full);
     }
 
     #[test]
