@@ -119,7 +119,8 @@ pub enum Command {
     Curvature {
         /// The scan file.
         file: PathBuf,
-        /// Smoothing scale in mm (default: twice the mean edge length).
+        /// Smoothing scale in mm: the standard deviation of the Gaussian the curvature tensors
+        /// are averaged with (default: 1.5 × the mean edge length).
         #[arg(long, value_name = "MM")]
         scale_mm: Option<f64>,
         /// Unit of the file's coordinates (mm, cm, m); guessed from the size when absent.

@@ -145,6 +145,22 @@ fn rim_sherd_of_60_degrees() {
             want,
             0.01 * want,
         );
+        // the stated standard uncertainty covers the error
+        let q = a
+            .quantities
+            .iter()
+            .find(|q| q.quantity == "rim_diameter_mm")
+            .expect("rim");
+        let u = q
+            .uncertainty
+            .expect("uncertainty of a sherd's rim diameter");
+        eprintln!("{inv}: rim diameter uncertainty {u:.4} mm");
+        assert!(
+            (q.value - want).abs() <= 3.0 * u,
+            "{inv}: error {} beyond 3 u = {}",
+            q.value - want,
+            3.0 * u
+        );
         let f = s.truth.rim_fraction.expect("rim fraction");
         close(&inv, "rim fraction", value(&a, "rim_fraction"), f, 0.02);
         // not measurable on a rim sherd without base: null with a reason
@@ -397,4 +413,41 @@ fn point_cloud_sherds_are_oriented_but_not_sectioned() {
     assert!(a.measurements.rim_diameter_mm.is_none());
     let d = a.orientation.axis_direction;
     assert!((d[0] * d[0] + d[1] * d[1] + d[2] * d[2] - 1.0).abs() < 1e-9);
+}
+
+/// Small rim sherds (30° × 30 mm) give a poorer rim diameter, and say so: the stated standard
+/// uncertainty covers the error.
+#[test]
+fn small_rim_sherd_states_its_uncertainty() {
+    let top = synth::vessel(&VesselSpec::test_pot().ideal(), 1)
+        .expect("pot")
+        .truth
+        .height_mm;
+    for seed in [5, 6, 7] {
+        let s = sherd(30.0, [top - 30.0, top + 10.0], 0.02, seed);
+        let a = analyze(&s.mesh, &AnalysisParams::default()).expect("analyze");
+        let inv = format!("30° rim sherd {seed}");
+        let want = s.truth.rim_diameter_mm.expect("rim");
+        let Some(q) = a
+            .quantities
+            .iter()
+            .find(|q| q.quantity == "rim_diameter_mm")
+        else {
+            panic!("{inv}: no rim diameter: {:?}", a.flags);
+        };
+        let u = q.uncertainty.expect("uncertainty");
+        eprintln!(
+            "{inv}: rim diameter {:.3} ± {u:.3} mm, truth {want:.3}, error {:+.3}",
+            q.value,
+            q.value - want
+        );
+        assert!((q.value - want).abs() <= 3.0 * u, "{inv}");
+        // and the mouth is up (turned over by its lip when the thinning cue misleads)
+        let d = a.orientation.axis_direction;
+        let t = s.truth.axis_direction;
+        assert!(
+            d[0] * t[0] + d[1] * t[1] + d[2] * t[2] > 0.99,
+            "{inv}: upside down"
+        );
+    }
 }

@@ -577,6 +577,19 @@ pub fn analyze(mesh: &Mesh, params: &AnalysisParams) -> Result<Analysis, Analyze
             return Ok(analysis);
         }
     };
+    // a rim sherd whose weak up cue pointed the wrong way: turn it over
+    let (o, profile) = match turned_over(work, &o, &profile, params) {
+        Some((o2, p2)) => {
+            analysis.orientation = orientation_report(&o2, "rotational_axis");
+            analysis.flags.push(Flag::new(
+                "turned_over",
+                None,
+                "the sherd's level, curved end is a lip and its flat end a break: the mouth is taken to be at the lip",
+            ));
+            (o2, p2)
+        }
+        None => (o, profile),
+    };
     analysis.shape = if profile.complete {
         Shape::CompleteVessel
     } else {
@@ -604,6 +617,38 @@ pub fn analyze(mesh: &Mesh, params: &AnalysisParams) -> Result<Analysis, Analyze
         )),
     }
     Ok(analysis)
+}
+
+/// A sherd oriented by a weak cue (thinning or widening) whose top is a level flat face (a
+/// break) and whose bottom is a level, curved end (a lip) is upside down: the orientation and
+/// profile turned over, or `None`.
+fn turned_over(
+    mesh: &Mesh,
+    o: &Orientation,
+    profile: &Profile,
+    params: &AnalysisParams,
+) -> Option<(Orientation, Profile)> {
+    let weak = matches!(o.up_cue, UpCue::Thinning | UpCue::Widening);
+    let level = |r: [f64; 2]| r[1] - r[0] <= params.rim_level_tol_mm;
+    let upside_down = !profile.complete
+        && weak
+        && profile.flat_top_fraction >= 0.5
+        && level(profile.lip_z_range_mm)
+        && profile.flat_bottom_fraction < 0.5
+        && level(profile.bottom_z_range_mm);
+    if !upside_down {
+        return None;
+    }
+    let axis = -o.frame.axis;
+    let origin = o.frame.origin + o.frame.axis * o.height_mm;
+    let frame = super::Frame::new(origin, axis)?;
+    let p = extract_profile(mesh, &frame, &params.profile).ok()?;
+    let mut turned = o.clone();
+    turned.frame = frame;
+    turned.base_point = origin;
+    turned.axis.direction = axis;
+    turned.up_cue = UpCue::RimEnd;
+    Some((turned, p))
 }
 
 /// Per-angle measurements of the section angles (for the spreads).

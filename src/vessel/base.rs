@@ -70,6 +70,9 @@ pub enum UpCue {
     /// whose support surface (the points within 0.3 mm of the end) reaches farther from the
     /// axis, i.e. the larger support facet of the convex hull.
     Support,
+    /// A rim sherd whose other cues pointed the wrong way: its level, curved end is the lip
+    /// (the mouth), its flat end a break (set by [`crate::vessel::analyze`]).
+    RimEnd,
 }
 
 /// What the find stands on (see [`Orientation::base_kind`]).

@@ -131,6 +131,10 @@ pub struct Profile {
     pub lip_z_range_mm: [f64; 2],
     /// Fraction of the angles whose top is a flat face (a flat lip, or a horizontal break).
     pub flat_top_fraction: f64,
+    /// Fraction of the angles whose section is a closed loop with a flat bottom face.
+    pub flat_bottom_fraction: f64,
+    /// Lowest and highest bottom z over the angles (mm).
+    pub bottom_z_range_mm: [f64; 2],
     /// The angles that gave a section (degrees, in increasing order).
     pub angles_deg: Vec<f64>,
     /// The vertices cover the full circle.
@@ -401,8 +405,9 @@ fn refine_top(c: &[DVec2], top: usize, run: &[usize]) -> usize {
         .unwrap_or(top)
 }
 
-/// One angle's walls: outer (base → lip), inner (lip → floor), the lip, closed loop, flat top.
-type Walls = (Vec<DVec2>, Vec<DVec2>, DVec2, bool, bool);
+/// One angle's walls: outer (base → lip), inner (lip → floor), the lip, closed loop, flat top,
+/// flat bottom (closed loops only), the lowest z of the section.
+type Walls = (Vec<DVec2>, Vec<DVec2>, DVec2, bool, bool, bool, f64);
 
 /// Split one angle's curves into its [`Walls`].
 fn split_walls(curves: Vec<(Vec<DVec2>, bool)>, tol: f64) -> Option<Walls> {
@@ -450,7 +455,8 @@ fn split_walls(curves: Vec<(Vec<DVec2>, bool)>, tol: f64) -> Option<Walls> {
     if !closed {
         let outer = c[..=lip_i].to_vec();
         let inner = c[lip_i..].to_vec();
-        return Some((outer, inner, lip, false, flat));
+        let zlow = c.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
+        return Some((outer, inner, lip, false, flat, false, zlow));
     }
     // closed: rotate to the lip, cut at the bottom (flat: its outer and inner edges)
     c.rotate_left(lip_i);
@@ -478,7 +484,8 @@ fn split_walls(curves: Vec<(Vec<DVec2>, bool)>, tol: f64) -> Option<Walls> {
     let inner: Vec<DVec2> = c[inner_start..=inner_end].to_vec();
     let mut outer: Vec<DVec2> = c[outer_start..].to_vec();
     outer.push(c[0]);
-    Some((outer, inner, lip, true, flat))
+    let zlow = c[bot].y;
+    Some((outer, inner, lip, true, flat, bflat, zlow))
 }
 
 /// Resample a curve by arc length from its first point every `step` (plus nothing else).
@@ -782,11 +789,15 @@ pub fn extract_profile(
     let mut lips = Vec::new();
     let mut per_angle = Vec::new();
     let mut flat_tops = 0usize;
+    let mut flat_bottoms = 0usize;
+    let mut bottoms: Vec<f64> = Vec::new();
     for (a, w) in angles.iter().zip(walls) {
-        let Some((outer, inner, lip, closed, flat)) = w else {
+        let Some((outer, inner, lip, closed, flat, bflat, zlow)) = w else {
             continue;
         };
         flat_tops += usize::from(flat);
+        flat_bottoms += usize::from(bflat);
+        bottoms.push(zlow);
         let mut from_lip: Vec<DVec2> = outer.clone();
         from_lip.reverse();
         outers.push(resample(&from_lip, params.step_mm));
@@ -838,6 +849,12 @@ pub fn extract_profile(
         lip,
         lip_z_range_mm,
         flat_top_fraction: flat_tops as f64 / lips.len() as f64,
+        flat_bottom_fraction: flat_bottoms as f64 / lips.len() as f64,
+        bottom_z_range_mm: bottoms
+            .iter()
+            .fold([f64::INFINITY, f64::NEG_INFINITY], |r, z| {
+                [r[0].min(*z), r[1].max(*z)]
+            }),
         angles_deg: kept_angles,
         complete,
         angular_range_deg: [start, end],
@@ -893,7 +910,7 @@ mod tests {
         ];
         let mut rev = c.clone();
         rev.reverse();
-        let (o, i, lip, closed, _) = split_walls(vec![(rev, false)], 0.1).unwrap();
+        let (o, i, lip, closed, _, _, _) = split_walls(vec![(rev, false)], 0.1).unwrap();
         assert!(!closed);
         assert_eq!(lip, DVec2::new(9.0, 10.5));
         assert_eq!(o.first(), Some(&DVec2::ZERO));
