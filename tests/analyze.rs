@@ -306,6 +306,30 @@ fn sample_archive_against_truth() {
                     close(&inv, "rim fraction", value(&a, "rim_fraction"), f, 0.03);
                 }
             }
+            "spindle_whorl" => {
+                assert!(
+                    a.flags.iter().any(|f| f.code == "open_at_both_ends"),
+                    "{inv}: {:?}",
+                    a.flags
+                );
+                assert!(a.measurements.rim_diameter_mm.is_none());
+                assert!(a.measurements.capacity_ml.is_none());
+                close(&inv, "height", value(&a, "height_mm"), t.height_mm, 0.1);
+                close(
+                    &inv,
+                    "max diameter",
+                    value(&a, "max_diameter_mm"),
+                    t.max_diameter_mm,
+                    0.01 * t.max_diameter_mm,
+                );
+                close(
+                    &inv,
+                    "hole diameter",
+                    value(&a, "hole_diameter_mm"),
+                    t.hole_diameter_mm.expect("hole"),
+                    0.1,
+                );
+            }
             _ => {}
         }
     }

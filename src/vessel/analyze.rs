@@ -174,6 +174,8 @@ pub struct Measurements {
     pub asymmetry_mm: Option<f64>,
     /// Extent of the preserved part along the axis (mm).
     pub preserved_height_mm: Option<f64>,
+    /// A find open at both ends (a spindle whorl, a bead): the narrowest hole diameter.
+    pub hole_diameter_mm: Option<f64>,
 }
 
 /// One measured value as stored in the catalogue.
@@ -266,13 +268,14 @@ pub fn quantity_label(key: &str) -> &str {
         "surface_area_mm2" => "Surface area",
         "rim_fraction" => "Rim fraction",
         "asymmetry_mm" => "Asymmetry",
+        "hole_diameter_mm" => "Hole diameter",
         other => other,
     }
 }
 
 /// The order in which quantities are shown (unknown keys last).
 pub fn quantity_rank(key: &str) -> usize {
-    const ORDER: [&str; 20] = [
+    const ORDER: [&str; 21] = [
         "height_mm",
         "preserved_height_mm",
         "rim_diameter_mm",
@@ -282,6 +285,7 @@ pub fn quantity_rank(key: &str) -> usize {
         "neck_diameter_mm",
         "base_diameter_mm",
         "base_inner_diameter_mm",
+        "hole_diameter_mm",
         "wall_thickness_min_mm",
         "wall_thickness_median_mm",
         "wall_thickness_max_mm",
@@ -704,9 +708,19 @@ fn measure_all(
     let rim = complete || (lip_level <= params.rim_level_tol_mm && !flat_top);
     let base =
         complete || o.flags.contains(&OrientFlag::BaseSherd) || o.up_cue == UpCue::BaseRegion;
+    // a complete find open at both ends (a spindle whorl, a bead, a tube) has no vessel rim
+    let open_ends = complete && o.up_cue == UpCue::Support;
+    let vessel_rim = rim && !open_ends;
     let mut flag = |code: &str, q: Option<&str>, why: String| {
         a.flags.push(Flag::new(code, q, why));
     };
+    if open_ends {
+        flag(
+            "open_at_both_ends",
+            Some("rim_diameter_mm"),
+            "the find is open at both ends (a spindle whorl, a bead, a tube): no rim, capacity or rim fraction; the hole is measured instead".into(),
+        );
+    }
     if !complete {
         if flat_top && lip_level <= params.rim_level_tol_mm {
             flag(
@@ -773,7 +787,29 @@ fn measure_all(
             "extent of the median profile along the axis",
         );
     }
-    if rim {
+    if open_ends {
+        let r = profile
+            .inner
+            .iter()
+            .map(|p| p[0])
+            .fold(f64::INFINITY, f64::min);
+        if r.is_finite() {
+            let per: Vec<f64> = profile
+                .sections
+                .iter()
+                .map(|s| 2.0 * s.inner.iter().map(|p| p[0]).fold(f64::INFINITY, f64::min))
+                .collect();
+            out.hole_diameter_mm = Some(2.0 * r);
+            push(
+                "hole_diameter_mm",
+                2.0 * r,
+                "mm",
+                robust_sd(&per),
+                "narrowest diameter of the hole along the axis (inner median profile)",
+            );
+        }
+    }
+    if vessel_rim {
         out.rim_diameter_mm = Some(m.rim_diameter_mm);
         push(
             "rim_diameter_mm",
@@ -849,7 +885,7 @@ fn measure_all(
             "the widest preserved point is at a break: the maximum diameter is not preserved",
         ));
     }
-    if rim && let Some(n) = m.neck_diameter_mm {
+    if vessel_rim && let Some(n) = m.neck_diameter_mm {
         out.neck_diameter_mm = Some(n);
         push(
             "neck_diameter_mm",
@@ -939,7 +975,7 @@ fn measure_all(
             );
         }
     }
-    let whole_profile = rim && base;
+    let whole_profile = vessel_rim && base;
     match (m.capacity_ml, whole_profile) {
         (Some(c), true) => {
             out.capacity_ml = Some(c);
@@ -1004,25 +1040,29 @@ fn measure_all(
             "surface area and asymmetry need the whole circumference",
         ));
     }
-    let rim_fraction = if complete {
-        1.0
+    let rim_fraction = if open_ends {
+        None
+    } else if complete {
+        Some(1.0)
     } else if rim {
-        (profile.top_angle_deg.min(profile.coverage_deg) / 360.0).clamp(0.0, 1.0)
+        Some((profile.top_angle_deg.min(profile.coverage_deg) / 360.0).clamp(0.0, 1.0))
     } else {
-        0.0
+        Some(0.0)
     };
-    out.rim_fraction = Some(rim_fraction);
-    push(
-        "rim_fraction",
-        rim_fraction,
-        "1",
-        None,
-        if complete {
-            "complete vessel"
-        } else {
-            "preserved rim arc / 360° (estimated vessel equivalent)"
-        },
-    );
+    out.rim_fraction = rim_fraction;
+    if let Some(f) = rim_fraction {
+        push(
+            "rim_fraction",
+            f,
+            "1",
+            None,
+            if complete {
+                "complete vessel"
+            } else {
+                "preserved rim arc / 360° (estimated vessel equivalent)"
+            },
+        );
+    }
     a.measurements = out;
     a.quantities = q;
 }
