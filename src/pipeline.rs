@@ -32,12 +32,8 @@ pub enum PipelineError {
     Modified { path: PathBuf, recorded: String },
     #[error("{}: unknown unit `{units}` recorded for the scan", path.display())]
     Units { path: PathBuf, units: String },
-    #[error("{}: {source}", path.display())]
-    Analyze {
-        path: PathBuf,
-        #[source]
-        source: AnalyzeError,
-    },
+    #[error("{}: {error}", path.display())]
+    Analyze { path: PathBuf, error: AnalyzeError },
     #[error("cannot serialise the result: {0}")]
     Json(#[from] serde_json::Error),
 }
@@ -114,9 +110,9 @@ pub fn compute_measure(
         });
     }
     let analysis =
-        analyze::analyze(&loaded.mesh, params).map_err(|source| PipelineError::Analyze {
+        analyze::analyze(&loaded.mesh, params).map_err(|error| PipelineError::Analyze {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
     Ok(Measured {
         analysis,

@@ -175,6 +175,8 @@ fn errors_are_one_clear_message_and_a_nonzero_exit() {
     assert!(err.contains("broken.ply"), "{err}");
     assert!(err.contains("out of range"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
+    // the cause is said once, not repeated by the error chain
+    assert_eq!(err.matches("out of range").count(), 1, "{err}");
 
     let out = run(&["list"], t.path());
     assert!(!out.status.success());

@@ -204,8 +204,8 @@ pub struct LoadError {
     pub path: PathBuf,
     /// Where in the file.
     pub at: Location,
-    /// What went wrong.
-    #[source]
+    /// What went wrong (part of the message, so not also reported as a source: the message
+    /// is said once).
     pub kind: LoadErrorKind,
 }
 
