@@ -457,11 +457,12 @@ fn show(archive_dir: &Path, key: &str, json: bool) -> Result<ExitCode> {
     }
     if let Some(a) = analysis {
         for f in a.result["flags"].as_array().into_iter().flatten() {
-            println!(
-                "  flag {}: {}",
-                f["code"].as_str().unwrap_or("?"),
-                f["reason"].as_str().unwrap_or("")
-            );
+            let code = f["code"].as_str().unwrap_or("?");
+            let reason = f["reason"].as_str().unwrap_or("");
+            match f["quantity"].as_str() {
+                Some(q) => println!("  flag {code} ({q}): {reason}"),
+                None => println!("  flag {code}: {reason}"),
+            }
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -629,7 +630,10 @@ fn print_analysis(a: &Analysis) {
         println!("  {:<34} {}", q.quantity, format_quantity(q));
     }
     for f in &a.flags {
-        println!("  flag {}: {}", f.code, f.reason);
+        match &f.quantity {
+            Some(q) => println!("  flag {} ({q}): {}", f.code, f.reason),
+            None => println!("  flag {}: {}", f.code, f.reason),
+        }
     }
 }
 
@@ -648,9 +652,14 @@ fn measure(
     let ids: Vec<i64> = if all {
         archive.all_find_ids()?
     } else {
-        keys.iter()
-            .map(|k| archive.resolve(k).map_err(anyhow::Error::from))
-            .collect::<Result<_>>()?
+        let mut ids: Vec<i64> = Vec::new();
+        for k in keys {
+            let id = archive.resolve(k)?;
+            if !ids.contains(&id) {
+                ids.push(id);
+            }
+        }
+        ids
     };
     let params = AnalysisParams::default();
     let tty = std::io::stderr().is_terminal() && !json;
@@ -730,6 +739,11 @@ fn measure(
                 Err(e) => {
                     failed += 1;
                     say(format!("[{done}/{total}] {inv}: FAILED: {e}"));
+                    if let Err(e2) =
+                        pipeline::record_measure_failure(&mut archive, id, &e.to_string())
+                    {
+                        say(format!("{inv}: cannot record the failure: {e2}"));
+                    }
                     results.push(json!({"id": id, "inventory_no": inv, "status": "failed", "error": e.to_string()}));
                 }
             }
@@ -884,6 +898,39 @@ fn synth(dir: &Path, json: bool) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Refuse an output file that would overwrite the input or land among an archive's
+/// originals (`scans/` next to a catalogue): originals are never modified.
+fn guard_output(input: &Path, output: &Path) -> Result<()> {
+    let out_dir = match output.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let Ok(dir) = out_dir.canonicalize() else {
+        bail!(
+            "{}: the output folder {} does not exist",
+            output.display(),
+            out_dir.display()
+        );
+    };
+    let target = dir.join(output.file_name().unwrap_or_default());
+    if input.canonicalize().is_ok_and(|i| i == target) {
+        bail!("{}: the output would overwrite the input", output.display());
+    }
+    for a in target.ancestors() {
+        if a.file_name()
+            .is_some_and(|n| n == sherd::catalogue::SCANS_DIR)
+            && a.parent().is_some_and(|p| p.join(CATALOGUE_FILE).is_file())
+        {
+            bail!(
+                "{}: refusing to write into an archive's originals folder {}",
+                output.display(),
+                a.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 fn curvature(
     file: &Path,
     scale_mm: Option<f64>,
@@ -894,6 +941,7 @@ fn curvature(
     use sherd::mesh::curvature::{CurvatureParams, principal_curvatures};
     use sherd::mesh::io::ply::{VertexProperty, write_binary};
 
+    guard_output(file, output)?;
     let given = parse_units(units)?;
     // read the coordinates as they are in the file; convert a copy to mm for the geometry
     let raw = meshio::load(

@@ -12,7 +12,8 @@ use std::time::Instant;
 use serde_json::json;
 
 use crate::catalogue::{
-    Archive, CatalogueError, NewAnalysis, NewMeasurement, NewProfile, ScanRecord, replace_analysis,
+    Archive, CatalogueError, NewAnalysis, NewMeasurement, NewProfile, ScanRecord, record_job,
+    replace_analysis,
 };
 use crate::mesh::Units;
 use crate::mesh::io::{self as meshio, LoadError, LoadOptions};
@@ -67,6 +68,10 @@ pub fn plan_measure(
     let Some(scan) = archive.scans_of(find_id)?.into_iter().next() else {
         return Ok(MeasurePlan::NoScan);
     };
+    let path = archive.root().join(&scan.file);
+    // up to date: same method, parameters, version and input, and the original is still the
+    // file that was measured (its sha256 is checked again: a changed or missing original is
+    // measured, and fails there with its reason)
     if !force
         && let Some((method, stored, version, sha)) =
             archive.analysis_provenance(find_id, MEASURE_KIND)?
@@ -74,10 +79,10 @@ pub fn plan_measure(
         && stored == measure_parameters(params)
         && version == crate::VERSION
         && sha == scan.sha256
+        && crate::import::file_sha256(&path).is_ok_and(|h| h == scan.sha256)
     {
         return Ok(MeasurePlan::UpToDate);
     }
-    let path = archive.root().join(&scan.file);
     Ok(MeasurePlan::Measure {
         scan: Box::new(scan),
         path,
@@ -178,6 +183,21 @@ pub fn store_measure(
     params: &AnalysisParams,
 ) -> Result<i64, PipelineError> {
     let rows = analysis_rows(scan, m, params)?;
-    let id = archive.transaction(|tx| replace_analysis(tx, find_id, &rows))?;
+    let id = archive.transaction(|tx| {
+        let id = replace_analysis(tx, find_id, &rows)?;
+        record_job(tx, find_id, MEASURE_KIND, "done", None)?;
+        Ok::<_, CatalogueError>(id)
+    })?;
     Ok(id)
+}
+
+/// Record that measuring a find failed (the find is then listed as failed until it is
+/// measured successfully); its stored results, if any, are kept.
+pub fn record_measure_failure(
+    archive: &mut Archive,
+    find_id: i64,
+    error: &str,
+) -> Result<(), PipelineError> {
+    archive.transaction(|tx| record_job(tx, find_id, MEASURE_KIND, "failed", Some(error)))?;
+    Ok(())
 }

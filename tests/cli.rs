@@ -534,14 +534,46 @@ fn measure_stores_results_with_provenance_and_skips_up_to_date_finds() {
         + header.len();
     bytes[at] ^= 1;
     std::fs::write(&path, bytes).unwrap();
+    // (without --force too: the up-to-date check reads the original again)
     let out = run(
-        &["--archive", a, "measure", "KBS-G3-1", "KBS-G5-1", "--force"],
+        &["--archive", a, "measure", "KBS-G3-1", "KBS-G5-1"],
         t.path(),
     );
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("sha256"), "{err}");
-    assert!(err.contains("1 measured"), "{err}");
+    assert!(err.contains("0 measured, 1 up to date"), "{err}");
+    // the find is listed as failed
+    let d = ok_json(&["--archive", a, "show", "KBS-G3-1", "--json"], t.path());
+    assert_eq!(d["state"], "failed");
+    // curvature refuses to write over an original or into the originals folder
+    let out = run(
+        &[
+            "curvature",
+            path.to_str().unwrap(),
+            "-o",
+            path.to_str().unwrap(),
+        ],
+        t.path(),
+    );
+    assert!(!out.status.success());
+    let beside = path.with_file_name("curvature.ply");
+    let out = run(
+        &[
+            "curvature",
+            path.to_str().unwrap(),
+            "-o",
+            beside.to_str().unwrap(),
+        ],
+        t.path(),
+    );
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("originals folder"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!beside.exists());
 }
 
 /// `../shared/data`, or `None` with a notice when it is absent (a user's clone). With `CI`

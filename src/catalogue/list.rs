@@ -34,7 +34,8 @@ fn order_expr(key: SortKey) -> &'static str {
 pub(crate) const STATE_SQL: &str = "(CASE \
     WHEN (SELECT state FROM jobs j WHERE j.find_id = f.id ORDER BY j.id DESC LIMIT 1) = 'failed' \
       THEN 3 \
-    WHEN EXISTS (SELECT 1 FROM measurements m WHERE m.find_id = f.id) THEN 2 \
+    WHEN EXISTS (SELECT 1 FROM measurements m WHERE m.find_id = f.id) \
+      OR EXISTS (SELECT 1 FROM analyses a WHERE a.find_id = f.id) THEN 2 \
     WHEN EXISTS (SELECT 1 FROM scans s WHERE s.find_id = f.id) THEN 1 \
     ELSE 0 END)";
 

@@ -16,7 +16,7 @@ mod store;
 pub use records::*;
 pub use store::{
     Archive, Change, FindColumn, NewAnalysis, NewMeasurement, NewProfile, NewScan, insert_scan,
-    replace_analysis, upsert_find, upsert_find_change,
+    record_job, replace_analysis, upsert_find, upsert_find_change,
 };
 
 use std::path::PathBuf;

@@ -85,6 +85,29 @@ pub struct NewAnalysis {
     pub profiles: Vec<NewProfile>,
 }
 
+/// Record a finished job on a find (`state`: `done`, `failed` or `cancelled`; `error` for a
+/// failure). The latest job decides whether a find is listed as failed.
+pub fn record_job(
+    tx: &Transaction<'_>,
+    find_id: i64,
+    kind: &str,
+    state: &str,
+    error: Option<&str>,
+) -> Result<i64> {
+    let err = |source| CatalogueError::Sqlite {
+        path: PathBuf::from(CATALOGUE_FILE),
+        source,
+    };
+    tx.execute(
+        "INSERT INTO jobs (kind, find_id, state, progress, error, started_at, finished_at)
+         VALUES (?1, ?2, ?3, 1, ?4, strftime('%Y-%m-%dT%H:%M:%SZ', 'now'),
+                 strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))",
+        params![kind, find_id, state, error],
+    )
+    .map_err(err)?;
+    Ok(tx.last_insert_rowid())
+}
+
 /// Store an analysis of a find, replacing the previous one of the same kind together with
 /// the measurements and profiles it produced. Call inside a transaction: either the whole
 /// new result is stored or nothing changes.

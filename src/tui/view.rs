@@ -531,7 +531,10 @@ pub fn detail_lines(d: &FindDetail, w: u16, theme: Theme) -> Vec<Line<'static>> 
             meas.push(Line::default());
             meas.push(heading(theme, w, &format!("Flags ({})", flags.len())));
             for f in flags {
-                let code = f["code"].as_str().unwrap_or("?").replace('_', " ");
+                let mut code = f["code"].as_str().unwrap_or("?").replace('_', " ");
+                if let Some(q) = f["quantity"].as_str() {
+                    code.push_str(&format!(" ({})", analyze::quantity_label(q)));
+                }
                 let reason = f["reason"].as_str().unwrap_or("").to_string();
                 meas.push(Line::from(vec![
                     Span::styled("! ", theme.warning()),

@@ -51,6 +51,9 @@ use crate::mesh::prepare::{PrepareError, PrepareParams, prepare};
 /// Name and version of the analysis method (stored with every result).
 pub const METHOD: &str = "sherd.analyze/1";
 
+/// Standing-surface tolerance of the per-angle (raw, noisy) sections (mm).
+const PER_ANGLE_BASE_TOL_MM: f64 = 0.3;
+
 /// 90 % bound → standard uncertainty (normal distribution).
 const Z90: f64 = 1.645;
 
@@ -269,13 +272,14 @@ pub fn quantity_label(key: &str) -> &str {
         "rim_fraction" => "Rim fraction",
         "asymmetry_mm" => "Asymmetry",
         "hole_diameter_mm" => "Hole diameter",
+        "mesh_volume_cm3" => "Scan volume",
         other => other,
     }
 }
 
 /// The order in which quantities are shown (unknown keys last).
 pub fn quantity_rank(key: &str) -> usize {
-    const ORDER: [&str; 21] = [
+    const ORDER: [&str; 22] = [
         "height_mm",
         "preserved_height_mm",
         "rim_diameter_mm",
@@ -294,6 +298,7 @@ pub fn quantity_rank(key: &str) -> usize {
         "wall_thickness_near_base_mm",
         "capacity_ml",
         "material_volume_cm3",
+        "mesh_volume_cm3",
         "surface_area_mm2",
         "rim_fraction",
         "asymmetry_mm",
@@ -613,7 +618,11 @@ pub fn analyze(mesh: &Mesh, params: &AnalysisParams) -> Result<Analysis, Analyze
         ..params.measure
     };
     match measure_profile(&profile.outer, &profile.inner, &mp) {
-        Ok(m) => measure_all(&mut analysis, &o, &profile, &m, &mp, params),
+        Ok(m) => {
+            let volume = crate::mesh::stats::MeshStats::compute(work).volume_mm3;
+            measure_all(&mut analysis, &o, &profile, &m, &mp, params, volume);
+            null_reasons(&mut analysis);
+        }
         Err(e) => analysis.flags.push(Flag::new(
             "not_measured",
             None,
@@ -655,6 +664,100 @@ fn turned_over(
     Some((turned, p))
 }
 
+/// Every headline value that is null gets a reason in the flags (when no flag names it yet).
+fn null_reasons(a: &mut Analysis) {
+    let m = &a.measurements;
+    let checks: [(&str, bool, &str); 13] = [
+        (
+            "height_mm",
+            m.height_mm.is_none(),
+            "the height is not measurable",
+        ),
+        ("rim_diameter_mm", m.rim_diameter_mm.is_none(), "no rim"),
+        (
+            "rim_inner_diameter_mm",
+            m.rim_inner_diameter_mm.is_none(),
+            "no rim, or the lip's end on the inner wall was not found",
+        ),
+        (
+            "max_diameter_mm",
+            m.max_diameter_mm.is_none(),
+            "the maximum diameter is not preserved",
+        ),
+        (
+            "max_diameter_height_mm",
+            m.max_diameter_height_mm.is_none(),
+            "no maximum diameter, or no base plane to measure its height from (z = 0 is then the lowest point of the find)",
+        ),
+        (
+            "neck_diameter_mm",
+            m.neck_diameter_mm.is_none(),
+            "no neck: the outer profile does not narrow between its widest point and the rim",
+        ),
+        ("base_diameter_mm", m.base_diameter_mm.is_none(), "no base"),
+        (
+            "wall_thickness_mm",
+            m.wall_thickness_mm.is_none(),
+            "the outer and inner walls could not be paired",
+        ),
+        (
+            "capacity_ml",
+            m.capacity_ml.is_none(),
+            "the capacity is not measurable",
+        ),
+        (
+            "material_volume_cm3",
+            m.material_volume_cm3.is_none(),
+            "the material volume is not measurable",
+        ),
+        (
+            "surface_area_mm2",
+            m.surface_area_mm2.is_none(),
+            "the exterior surface area is not measurable",
+        ),
+        (
+            "rim_fraction",
+            m.rim_fraction.is_none(),
+            "the rim fraction is defined for vessels only",
+        ),
+        (
+            "asymmetry_mm",
+            m.asymmetry_mm.is_none(),
+            "the asymmetry is not measurable",
+        ),
+    ];
+    let mut add = Vec::new();
+    for (key, missing, reason) in checks {
+        if missing && !a.flags.iter().any(|f| f.quantity.as_deref() == Some(key)) {
+            add.push(Flag::new("not_measured", Some(key), reason));
+        }
+    }
+    if let Some(w) = m.wall_thickness_mm {
+        for (key, missing, reason) in [
+            (
+                "wall_thickness_mm.below_rim",
+                w.below_rim.is_none(),
+                "no rim, or the wall is shorter than 10 mm below it",
+            ),
+            (
+                "wall_thickness_mm.at_max_diameter",
+                w.at_max_diameter.is_none(),
+                "no maximum diameter below the lip (the widest point is the lip itself, or it is not preserved)",
+            ),
+            (
+                "wall_thickness_mm.near_base",
+                w.near_base.is_none(),
+                "no base, or the wall does not reach 10 mm above it",
+            ),
+        ] {
+            if missing {
+                add.push(Flag::new("not_measured", Some(key), reason));
+            }
+        }
+    }
+    a.flags.extend(add);
+}
+
 /// Per-angle measurements of the section angles (for the spreads).
 fn per_angle(profile: &Profile, params: &MeasureParams) -> Vec<ProfileMeasurements> {
     use rayon::prelude::*;
@@ -672,13 +775,16 @@ fn measure_all(
     m: &ProfileMeasurements,
     mp: &MeasureParams,
     params: &AnalysisParams,
+    mesh_volume_mm3: Option<f64>,
 ) {
     let complete = profile.complete;
-    // the per-angle walls are not resampled: no edge reconstruction
+    // the per-angle walls are raw sections (noisy, not resampled): no edge reconstruction,
+    // and a standing-surface tolerance well above the scan noise
     let angles = per_angle(
         profile,
         &MeasureParams {
             sample_step_mm: None,
+            base_tolerance_mm: mp.base_tolerance_mm.max(PER_ANGLE_BASE_TOL_MM),
             ..*mp
         },
     );
@@ -853,7 +959,6 @@ fn measure_all(
     };
     if max_inside {
         out.max_diameter_mm = Some(m.max_diameter_mm);
-        out.max_diameter_height_mm = Some(m.max_diameter_height_mm);
         push(
             "max_diameter_mm",
             m.max_diameter_mm,
@@ -861,16 +966,19 @@ fn measure_all(
             u_diam(sd(&|x| Some(x.max_diameter_mm))),
             "widest point of the median outer profile",
         );
-        push(
-            "max_diameter_height_mm",
-            m.max_diameter_height_mm,
-            "mm",
-            u_height(
-                sd(&|x| Some(x.max_diameter_height_mm)),
-                0.5 * m.max_diameter_mm,
-            ),
-            "height of the widest point above the base plane",
-        );
+        if base {
+            out.max_diameter_height_mm = Some(m.max_diameter_height_mm);
+            push(
+                "max_diameter_height_mm",
+                m.max_diameter_height_mm,
+                "mm",
+                u_height(
+                    sd(&|x| Some(x.max_diameter_height_mm)),
+                    0.5 * m.max_diameter_mm,
+                ),
+                "height of the widest point above the base plane",
+            );
+        }
         if !(complete || rim && base) {
             a.flags.push(Flag::new(
                 "max_diameter_of_preserved_part",
@@ -932,7 +1040,7 @@ fn measure_all(
             min: w.min,
             median: w.median,
             max: w.max,
-            below_rim: w.below_rim.filter(|_| rim),
+            below_rim: w.below_rim.filter(|_| vessel_rim),
             at_max_diameter: w.at_max_diameter.filter(|_| max_inside),
             near_base: w.near_base.filter(|_| base),
         };
@@ -997,14 +1105,50 @@ fn measure_all(
             "the capacity needs the whole inner profile from the lip to the floor centre",
         )),
     }
-    if let (Some(v), true) = (m.material_volume_cm3, whole_profile) {
-        out.material_volume_cm3 = Some(v);
+    let mesh_cm3 = mesh_volume_mm3.map(|v| v / 1000.0);
+    match (m.material_volume_cm3, whole_profile, mesh_cm3) {
+        (Some(v), true, _) => {
+            out.material_volume_cm3 = Some(v);
+            push(
+                "material_volume_cm3",
+                v,
+                "cm3",
+                sd(&|x| x.material_volume_cm3),
+                "volume of the median section revolved about the axis",
+            );
+            if let Some(mv) = mesh_cm3.filter(|mv| (mv - v).abs() > 0.02 * mv.abs().max(1e-9)) {
+                a.flags.push(Flag::new(
+                    "not_rotational_parts",
+                    Some("material_volume_cm3"),
+                    format!(
+                        "the scan encloses {mv:.1} cm³, the revolved median profile {v:.1} cm³: parts that are not rotationally symmetric (handles, lugs, damage) are not in the revolved values (material volume, surface area); mesh_volume_cm3 includes them"
+                    ),
+                ));
+            }
+        }
+        (_, _, Some(mv)) => {
+            out.material_volume_cm3 = Some(mv);
+            push(
+                "material_volume_cm3",
+                mv,
+                "cm3",
+                None,
+                "volume enclosed by the closed scan surface (the find as preserved)",
+            );
+        }
+        _ => a.flags.push(Flag::new(
+            "material_volume_not_measurable",
+            Some("material_volume_cm3"),
+            "the section does not reach the axis and the scan surface is not closed",
+        )),
+    }
+    if let Some(mv) = mesh_cm3 {
         push(
-            "material_volume_cm3",
-            v,
+            "mesh_volume_cm3",
+            mv,
             "cm3",
-            sd(&|x| x.material_volume_cm3),
-            "volume of the median section revolved about the axis",
+            None,
+            "volume enclosed by the closed scan surface (small holes filled)",
         );
     }
     if complete {
@@ -1037,7 +1181,12 @@ fn measure_all(
         a.flags.push(Flag::new(
             "whole_vessel_values",
             Some("surface_area_mm2"),
-            "surface area and asymmetry need the whole circumference",
+            "the exterior surface area needs the whole circumference",
+        ));
+        a.flags.push(Flag::new(
+            "whole_vessel_values",
+            Some("asymmetry_mm"),
+            "the asymmetry needs the whole circumference",
         ));
     }
     let rim_fraction = if open_ends {
