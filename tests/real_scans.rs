@@ -237,3 +237,31 @@ fn two_sherds_of_one_pot_share_the_axis() {
     assert!(rel.len() >= 10, "common heights {}", rel.len());
     assert!(median < 0.08, "radius difference {median}");
 }
+
+/// Busts and a skull (../shared/data/artefacts/odedstein, read as millimetres after scaling
+/// to a realistic size) are not vessels: principal axes and `not_a_vessel`, and they are not
+/// called near spherical because their axis fit is poor.
+#[test]
+fn busts_and_skull_are_not_vessels() {
+    let Some(data) = shared_data() else { return };
+    for (name, size_mm) in [
+        ("nefertiti-lowres.obj", 500.0),
+        ("demosthenes-low-res.obj", 400.0),
+        ("skull_low_resolution.obj", 200.0),
+    ] {
+        let mut mesh = io::load(
+            &data.join("artefacts/odedstein").join(name),
+            &LoadOptions {
+                units: Some(Units::Mm),
+            },
+        )
+        .expect("load")
+        .mesh;
+        let (lo, hi) = mesh.bbox().expect("bbox");
+        mesh.scale(size_mm / (hi - lo).max_element());
+        let o = orient(&mesh, &OrientParams::default()).expect("orient");
+        eprintln!("{name}: flags {:?}", o.flags);
+        assert!(o.flags.contains(&OrientFlag::NotAVessel), "{name}");
+        assert!(!o.flags.contains(&OrientFlag::NearSpherical), "{name}");
+    }
+}

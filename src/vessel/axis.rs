@@ -1074,8 +1074,11 @@ pub(crate) fn fit_samples(set: &SampleSet, params: &AxisParams) -> AxisFit {
     if along / wtot.max(1e-300) < 1e-3 {
         flags.push(OrientFlag::NearCylindrical);
     }
+    // near spherical: the normal lines meet in one point about as well as they meet the axis,
+    // and well in absolute terms (a non-vessel's poor axis fit must not make it "spherical")
     if let Some((_, rms_sph)) = sphere_centre(samples, &weights)
         && rms_sph * set.scale < 3.0 * rms_mm + 0.002 * set.scale
+        && rms_sph * set.scale < 0.02 * set.diag_mm
     {
         flags.push(OrientFlag::NearSpherical);
     }
