@@ -2,6 +2,9 @@
 //! and sherds under random rigid motions with scan noise, and the sample archive's recorded
 //! truth. Run with `--nocapture` to see every comparison.
 
+mod common;
+use common::shared_data;
+
 use sherd::synth::{self, Realism, SherdSpec, Synthetic, Truth, VesselSpec};
 use sherd::vessel::analyze::{Analysis, AnalysisParams, Shape, analyze};
 
@@ -126,12 +129,43 @@ fn sherd(width_deg: f64, z: [f64; 2], sigma: f64, seed: u64) -> Synthetic {
     synth::sherd(&spec, seed).expect("synthetic sherd")
 }
 
-#[test]
-fn rim_sherd_of_60_degrees() {
-    let top = synth::vessel(&VesselSpec::test_pot().ideal(), 1)
+/// Height of the exact test pot (its lip top), mm.
+fn pot_height() -> f64 {
+    synth::vessel(&VesselSpec::test_pot().ideal(), 1)
         .expect("pot")
         .truth
-        .height_mm;
+        .height_mm
+}
+
+/// The rim diameter's error lies within 3 stated standard uncertainties; returns (value, u).
+fn rim_within_uncertainty(a: &Analysis, want: f64, inv: &str) -> (f64, f64) {
+    let Some(q) = a
+        .quantities
+        .iter()
+        .find(|q| q.quantity == "rim_diameter_mm")
+    else {
+        panic!("{inv}: no rim diameter: {:?}", a.flags);
+    };
+    let u = q
+        .uncertainty
+        .expect("uncertainty of a sherd's rim diameter");
+    eprintln!(
+        "{inv}: rim diameter {:.3} ± {u:.3} mm, truth {want:.3}, error {:+.3}",
+        q.value,
+        q.value - want
+    );
+    assert!(
+        (q.value - want).abs() <= 3.0 * u,
+        "{inv}: error {} beyond 3 u = {}",
+        q.value - want,
+        3.0 * u
+    );
+    (q.value, u)
+}
+
+#[test]
+fn rim_sherd_of_60_degrees() {
+    let top = pot_height();
     for seed in [1, 2, 3] {
         let s = sherd(60.0, [top - 60.0, top + 10.0], 0.02, seed);
         let a = analyze(&s.mesh, &AnalysisParams::default()).expect("analyze");
@@ -146,21 +180,7 @@ fn rim_sherd_of_60_degrees() {
             0.01 * want,
         );
         // the stated standard uncertainty covers the error
-        let q = a
-            .quantities
-            .iter()
-            .find(|q| q.quantity == "rim_diameter_mm")
-            .expect("rim");
-        let u = q
-            .uncertainty
-            .expect("uncertainty of a sherd's rim diameter");
-        eprintln!("{inv}: rim diameter uncertainty {u:.4} mm");
-        assert!(
-            (q.value - want).abs() <= 3.0 * u,
-            "{inv}: error {} beyond 3 u = {}",
-            q.value - want,
-            3.0 * u
-        );
+        rim_within_uncertainty(&a, want, &inv);
         let f = s.truth.rim_fraction.expect("rim fraction");
         close(&inv, "rim fraction", value(&a, "rim_fraction"), f, 0.02);
         // not measurable on a rim sherd without base: null with a reason
@@ -208,14 +228,7 @@ fn sample_archive_against_truth() {
     for t in truths() {
         let inv = t.inventory_no.clone().unwrap_or_default();
         let scan = root.join(t.scan_file.as_deref().expect("scan file"));
-        let mesh = sherd::mesh::io::load(
-            &scan,
-            &sherd::mesh::io::LoadOptions {
-                units: Some(sherd::mesh::Units::Mm),
-            },
-        )
-        .expect("load")
-        .mesh;
+        let mesh = common::load(&scan, sherd::mesh::Units::Mm);
         let a = analyze(&mesh, &AnalysisParams::default()).expect("analyze");
         eprintln!(
             "{inv}: {:?}, flags {:?}",
@@ -345,26 +358,6 @@ fn deterministic() {
     assert_eq!(a, b);
 }
 
-/// `../shared/data`, or `None` with a notice when it is absent (a user's clone); with `CI` set
-/// its absence is a failure.
-fn shared_data() -> Option<std::path::PathBuf> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
-    if dir.is_dir() {
-        return Some(dir);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!(
-            "CI is set but the shared data folder {} is missing",
-            dir.display()
-        );
-    }
-    eprintln!(
-        "notice: {} is absent; skipping the measurements of real scans",
-        dir.display()
-    );
-    None
-}
-
 /// The scanned bowl, plate and ramekin (axis along +Z in their files, metres): complete
 /// vessels whose maximum diameter is the width of their bounding box and whose height is its
 /// depth along the axis (up to the tilt of the axis against the file's z).
@@ -373,14 +366,7 @@ fn scanned_vessels_measure_consistently_with_their_extent() {
     let Some(data) = shared_data() else { return };
     for name in ["red_bowl", "plate", "glazed_rim_porcelain_ramekin"] {
         let path = data.join("vessels_gso").join(format!("{name}.obj"));
-        let mesh = sherd::mesh::io::load(
-            &path,
-            &sherd::mesh::io::LoadOptions {
-                units: Some(sherd::mesh::Units::M),
-            },
-        )
-        .expect("load")
-        .mesh;
+        let mesh = common::load(&path, sherd::mesh::Units::M);
         let a = analyze(&mesh, &AnalysisParams::default()).expect("analyze");
         assert_eq!(a.shape, Shape::CompleteVessel, "{name}: {:?}", a.flags);
         let (lo, hi) = mesh.bbox().expect("bbox");
@@ -422,14 +408,7 @@ fn scanned_vessels_measure_consistently_with_their_extent() {
 fn point_cloud_sherds_are_oriented_but_not_sectioned() {
     let Some(data) = shared_data() else { return };
     let path = data.join("sherds_pointclouds_aafr/Pot_obj1.ply");
-    let mesh = sherd::mesh::io::load(
-        &path,
-        &sherd::mesh::io::LoadOptions {
-            units: Some(sherd::mesh::Units::M),
-        },
-    )
-    .expect("load")
-    .mesh;
+    let mesh = common::load(&path, sherd::mesh::Units::M);
     let a = analyze(&mesh, &AnalysisParams::default()).expect("analyze");
     assert!(a.profile.is_none());
     assert!(a.flags.iter().any(|f| f.code == "point_cloud"));
@@ -443,29 +422,13 @@ fn point_cloud_sherds_are_oriented_but_not_sectioned() {
 /// uncertainty covers the error.
 #[test]
 fn small_rim_sherd_states_its_uncertainty() {
-    let top = synth::vessel(&VesselSpec::test_pot().ideal(), 1)
-        .expect("pot")
-        .truth
-        .height_mm;
+    let top = pot_height();
     for seed in [5, 6, 7] {
         let s = sherd(30.0, [top - 30.0, top + 10.0], 0.02, seed);
         let a = analyze(&s.mesh, &AnalysisParams::default()).expect("analyze");
         let inv = format!("30° rim sherd {seed}");
         let want = s.truth.rim_diameter_mm.expect("rim");
-        let Some(q) = a
-            .quantities
-            .iter()
-            .find(|q| q.quantity == "rim_diameter_mm")
-        else {
-            panic!("{inv}: no rim diameter: {:?}", a.flags);
-        };
-        let u = q.uncertainty.expect("uncertainty");
-        eprintln!(
-            "{inv}: rim diameter {:.3} ± {u:.3} mm, truth {want:.3}, error {:+.3}",
-            q.value,
-            q.value - want
-        );
-        assert!((q.value - want).abs() <= 3.0 * u, "{inv}");
+        rim_within_uncertainty(&a, want, &inv);
         // and the mouth is up (turned over by its lip when the thinning cue misleads)
         let d = a.orientation.axis_direction;
         let t = s.truth.axis_direction;

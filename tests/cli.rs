@@ -1,6 +1,9 @@
 //! The `sherd` binary end to end: init, import, list, show, inspect, errors, concurrency,
 //! and the shipped sample archive.
 
+mod common;
+use common::shared_data;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -574,23 +577,6 @@ fn measure_stores_results_with_provenance_and_skips_up_to_date_finds() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(!beside.exists());
-}
-
-/// `../shared/data`, or `None` with a notice when it is absent (a user's clone). With `CI`
-/// set its absence is a failure: these tests must never pass silently.
-fn shared_data() -> Option<PathBuf> {
-    let dir = repo().join("../shared/data");
-    if dir.is_dir() {
-        return Some(dir);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("CI is set but {} is missing", dir.display());
-    }
-    eprintln!(
-        "notice: {} is absent; skipping the test on real scans",
-        dir.display()
-    );
-    None
 }
 
 #[test]

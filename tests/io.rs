@@ -2,6 +2,9 @@
 //! its error kind and location), writer round trips, a no-panic mutation test, and the real
 //! scans in `../shared/data`.
 
+mod common;
+use common::shared_data;
+
 use std::path::{Path, PathBuf};
 
 use glam::{DVec3, Vec2, Vec3};
@@ -11,26 +14,6 @@ use sherd::mesh::{Mesh, Units};
 
 // ------------------------------------------------------------------------------------------
 // Helpers
-
-/// The shared sample data, or `None` (with a notice) when it is absent. Under CI (env `CI`
-/// set) its absence is a failure.
-fn shared_data() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
-    if dir.is_dir() {
-        return Some(dir);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!(
-            "CI is set but the shared data folder {} is missing",
-            dir.display()
-        );
-    }
-    eprintln!(
-        "notice: {} is absent; skipping the test on real scans",
-        dir.display()
-    );
-    None
-}
 
 /// Millimetres, so that positions come back exactly as written.
 fn mm() -> LoadOptions {

@@ -16,33 +16,16 @@
 //!   offset of the lines). The up directions (both from the widening cue, point clouds have
 //!   no wall-thickness cue) disagree: the sign of the axis of such sherds is not reliable.
 
-use std::path::{Path, PathBuf};
+mod common;
+use common::shared_data;
+
+use std::path::Path;
 
 use glam::{DMat3, DVec3};
 use sherd::mesh::io::{self, LoadOptions};
 use sherd::mesh::{Mesh, Units};
 use sherd::vessel::axis::OrientFlag;
 use sherd::vessel::base::{BaseKind, OrientParams, Orientation, orient};
-
-/// The shared sample data, or `None` (with a notice) when it is absent. Under CI (env `CI`
-/// set) its absence is a failure.
-fn shared_data() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
-    if dir.is_dir() {
-        return Some(dir);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!(
-            "CI is set but the shared data folder {} is missing",
-            dir.display()
-        );
-    }
-    eprintln!(
-        "notice: {} is absent; skipping the test on real scans",
-        dir.display()
-    );
-    None
-}
 
 /// A scan in metres, converted to millimetres by the loader.
 fn load_metres(path: &Path) -> Mesh {
