@@ -17,7 +17,10 @@ use sherd::mesh::stats::MeshStats;
 use sherd::pipeline::{self, MeasurePlan};
 use sherd::vessel::analyze::{self, Analysis, AnalysisParams};
 
-use crate::{Cli, Command, FilterArgs};
+use sherd::render::figure::{Format, RenderParams, STYLES, Style};
+use sherd::render::scene::{Scene, UpAxis};
+
+use crate::{Cli, Command, FilterArgs, RenderArgs};
 
 /// Run one command; `Ok` carries the exit code (non-zero when some items failed).
 pub fn run(cli: Cli) -> Result<ExitCode> {
@@ -64,6 +67,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             output,
             out,
         } => curvature(&file, scale_mm, units.as_deref(), &output, out.json),
+        Command::Render(args) => render(&archive_dir, &args),
         Command::Open { dir } => open(dir.as_deref().unwrap_or(&archive_dir)),
         Command::Synth { dir, out } => synth(&dir, out.json),
     }
@@ -1078,6 +1082,205 @@ fn curvature(
             raw.mesh.positions.len(),
             c.scale_mm,
             output.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn render_params(args: &RenderArgs) -> Result<RenderParams> {
+    use sherd::render::camera::{Scale, View};
+    use sherd::render::output::Background;
+    let style = Style::parse(&args.style).with_context(|| {
+        format!(
+            "unknown style {:?}: use one of {}",
+            args.style,
+            STYLES.map(|s| s.name()).join(", ")
+        )
+    })?;
+    let mut p = RenderParams::for_style(style);
+    p.view = View::parse(&args.view)?;
+    p.scale = match (&args.scale, args.px_per_mm) {
+        (_, Some(px)) => {
+            if !(px > 0.0 && px.is_finite()) {
+                bail!("--px-per-mm must be a positive number, got {px}");
+            }
+            Scale::PxPerMm(px)
+        }
+        (Some(s), None) => Scale::parse_ratio(s, args.dpi)?,
+        (None, None) => Scale::parse_ratio("1:1", args.dpi)?,
+    };
+    if let Some(l) = &args.light {
+        let bad =
+            || anyhow::anyhow!("--light {l:?}: give AZIMUTH,ELEVATION in degrees, e.g. 45,45");
+        let (a, e) = l.split_once(',').ok_or_else(bad)?;
+        let az: f64 = a.trim().parse().map_err(|_| bad())?;
+        let el: f64 = e.trim().parse().map_err(|_| bad())?;
+        if !(az.is_finite() && (0.0..=90.0).contains(&el)) {
+            bail!("--light {l:?}: the elevation must be within 0..90 degrees");
+        }
+        p.light = sherd::render::Light {
+            azimuth_deg: az,
+            elevation_deg: el,
+        };
+    }
+    p.background = Background::parse(&args.background).with_context(|| {
+        format!(
+            "--background {:?}: use white or transparent",
+            args.background
+        )
+    })?;
+    if args.bilevel {
+        p.bilevel = if style.is_vector() {
+            sherd::render::output::Bilevel::Threshold
+        } else {
+            sherd::render::output::Bilevel::Dither
+        };
+    }
+    if let Some(w) = args.silhouette_mm {
+        p.set_silhouette_mm(w);
+    }
+    p.set_creases(args.creases);
+    if let Some(s) = args.curvature_scale_mm {
+        p.set_curvature_scale_mm(s);
+    }
+    if let Some(m) = args.margin_mm {
+        p.margin_mm = m;
+    }
+    p.validate()?;
+    Ok(p)
+}
+
+fn render(archive_dir: &Path, args: &RenderArgs) -> Result<ExitCode> {
+    let params = render_params(args)?;
+    let up = match &args.up {
+        Some(u) => Some(
+            UpAxis::parse(u).with_context(|| format!("--up {u:?}: use x, y, z, -x, -y or -z"))?,
+        ),
+        None => None,
+    };
+    let format_of = |p: &Path| {
+        Format::from_path(p)
+            .with_context(|| format!("{}: the output must end in .png or .svg", p.display()))
+    };
+    let file = Path::new(&args.target);
+    let t0 = std::time::Instant::now();
+    let report = if file.is_file() {
+        let Some(output) = &args.output else {
+            bail!(
+                "{}: give the output file with -o OUT.png or -o OUT.svg",
+                file.display()
+            );
+        };
+        let format = format_of(output)?;
+        guard_output(file, output)?;
+        let units = parse_units(args.units.as_deref())?;
+        let scan = meshio::load(file, &LoadOptions { units })?;
+        if scan.units_guessed {
+            eprintln!(
+                "{}: warning: units guessed as {} from the size; give --units to be sure",
+                file.display(),
+                scan.units
+            );
+        }
+        let (analysis, prepared) =
+            analyze::analyze_prepared(&scan.mesh, &AnalysisParams::default())
+                .with_context(|| file.display().to_string())?;
+        let Some(prepared) = prepared else {
+            bail!("{}: a point cloud has no surface to draw", file.display());
+        };
+        let up = up.unwrap_or_else(|| UpAxis::for_file(file));
+        let scene = Scene::from_analysis(&prepared.mesh, prepared.filled.clone(), &analysis, up);
+        let figure = sherd::render::figure::render(&scene, &params)
+            .with_context(|| file.display().to_string())?;
+        let provenance = pipeline::figure_provenance(&params, &scene, &scan.sha256);
+        let data = sherd::render::figure::encode(&figure, &params, format, &provenance)
+            .with_context(|| output.display().to_string())?;
+        sherd::render::output::write_atomic(output, &data)?;
+        json!({
+            "input": file.display().to_string(),
+            "output": output.display().to_string(),
+            "style": params.style.name(),
+            "view": params.view.name(),
+            "frame": scene.frame,
+            "width_px": figure.camera.width,
+            "height_px": figure.camera.height,
+            "px_per_mm": figure.camera.px_per_mm,
+            "dpi": params.scale.dpi(),
+            "bytes": data.len(),
+            "sha256": pipeline::sha256_hex(&data),
+            "seconds": t0.elapsed().as_secs_f64(),
+        })
+    } else {
+        let mut archive = open_archive(archive_dir).with_context(|| {
+            format!(
+                "{:?} is neither a scan file nor a find of an archive",
+                args.target
+            )
+        })?;
+        let id = archive.resolve(&args.target)?;
+        let format = match &args.output {
+            Some(o) => format_of(o)?,
+            None if params.style.is_vector() => Format::Svg,
+            None => Format::Png,
+        };
+        let r = match pipeline::render_find(
+            &mut archive,
+            id,
+            &params,
+            format,
+            up,
+            &AnalysisParams::default(),
+        ) {
+            Ok(r) => r,
+            Err(e) => {
+                let _ = archive.transaction(|tx| {
+                    sherd::catalogue::record_job(
+                        tx,
+                        id,
+                        pipeline::RENDER_KIND,
+                        "failed",
+                        Some(&e.to_string()),
+                    )
+                });
+                return Err(e.into());
+            }
+        };
+        if let Some(o) = &args.output {
+            sherd::render::output::write_atomic(o, &r.data)?;
+        }
+        json!({
+            "id": id,
+            "file": r.file,
+            "output": args.output.as_ref().map(|o| o.display().to_string()),
+            "style": params.style.name(),
+            "view": params.view.name(),
+            "width_px": r.width,
+            "height_px": r.height,
+            "px_per_mm": r.px_per_mm,
+            "dpi": params.scale.dpi(),
+            "bytes": r.bytes,
+            "sha256": r.sha256,
+            "seconds": r.seconds,
+        })
+    };
+    if args.out.json {
+        print_json(&report)?;
+    } else {
+        let w = report["width_px"].as_u64().unwrap_or(0);
+        let h = report["height_px"].as_u64().unwrap_or(0);
+        let ppm = report["px_per_mm"].as_f64().unwrap_or(0.0);
+        let target = report
+            .get("file")
+            .and_then(Value::as_str)
+            .or_else(|| report.get("output").and_then(Value::as_str))
+            .unwrap_or("");
+        eprintln!(
+            "{target}: {} {}, {w} × {h} px at {ppm:.3} px/mm ({:.1} × {:.1} mm), {:.2} s",
+            params.style.name(),
+            params.view.name(),
+            w as f64 / ppm.max(1e-12),
+            h as f64 / ppm.max(1e-12),
+            report["seconds"].as_f64().unwrap_or(0.0),
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -453,7 +453,8 @@ fn new_scan_record(
 }
 
 /// Copy an original into `scans/<sha256>/<file name>` unless it is there already; OBJ
-/// companions (MTL libraries and their textures) go beside it. Returns the archive-relative
+/// companions (MTL libraries and their textures) and a `.gltf`'s external buffers and images
+/// go beside it. Returns the archive-relative
 /// path of the copy.
 fn store_original(root: &Path, src: &Path, scan: &Scan) -> Result<String, ImportError> {
     let name = src
@@ -468,8 +469,16 @@ fn store_original(root: &Path, src: &Path, scan: &Scan) -> Result<String, Import
     })?;
     let dest = dir.join(&name);
     copy_checked(src, &dest, Some(&scan.sha256))?;
-    if scan.format == meshio::Format::Obj {
-        for companion in obj_companions(src) {
+    let companions = match scan.format {
+        meshio::Format::Obj => obj_companions(src),
+        // external buffers and images of a .gltf
+        meshio::Format::Gltf => fs::read(src)
+            .map(|b| meshio::gltf::companions(&b))
+            .unwrap_or_default(),
+        _ => Vec::new(),
+    };
+    {
+        for companion in companions {
             let Some(src_dir) = src.parent() else { break };
             let from = src_dir.join(&companion);
             if from.is_file() {

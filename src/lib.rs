@@ -7,6 +7,7 @@
 //! - [`catalogue`]: the archive folder and its SQLite catalogue (records and SQL only).
 //! - [`import`]: copying originals into an archive and recording finds and scans.
 //! - [`vessel`]: the vessel frame (axis, base), sections, profiles and measurements.
+//! - [`render`]: true-to-scale figures: camera, rasterizer, styles, lines, image files.
 //! - [`pipeline`]: one find end to end (measure), results stored with their provenance.
 //! - [`tui`]: the terminal user interface.
 
@@ -14,6 +15,7 @@ pub mod catalogue;
 pub mod import;
 pub mod mesh;
 pub mod pipeline;
+pub mod render;
 pub mod synth;
 pub mod tui;
 pub mod vessel;

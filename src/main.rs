@@ -132,6 +132,19 @@ pub enum Command {
         #[command(flatten)]
         out: Output,
     },
+    /// Draw a find or a scan file true to scale in one of the documentation styles.
+    ///
+    /// Vessels and sherds are drawn in their vessel frame (front = the profile view, the base
+    /// down), other finds in the scan's own coordinates (--up). Styles: phong, diffuse,
+    /// headlight, cartoon, exaggerated, curvature, composite (the documentation default),
+    /// occlusion, and the vector styles stipple, hatch and hatch_principal. Silhouettes are
+    /// drawn inside the object, so its drawn extent is its true extent. Filled holes
+    /// (reconstructed surface) are drawn brighter.
+    ///
+    /// For a find of the archive the figure is written under figures/ and recorded in the
+    /// catalogue with its parameters, hash and scale (and copied to -o if given); for a file,
+    /// -o is required. The threads follow RAYON_NUM_THREADS; the output is the same for any.
+    Render(RenderArgs),
     /// Check every imported original against its recorded sha256.
     Verify {
         #[command(flatten)]
@@ -153,6 +166,62 @@ pub enum Command {
         #[command(flatten)]
         out: Output,
     },
+}
+
+/// Options of `sherd render`.
+#[derive(Debug, Args, Clone)]
+pub struct RenderArgs {
+    /// A scan file, or the id or inventory number of a find of the archive.
+    pub target: String,
+    /// The style (see above).
+    #[arg(long, default_value = "composite")]
+    pub style: String,
+    /// front, back, left, right, top, bottom, or AZIMUTH,ELEVATION in degrees.
+    #[arg(long, default_value = "front")]
+    pub view: String,
+    /// Print scale 1:N (with --dpi); default 1:1.
+    #[arg(long, value_name = "1:N", conflicts_with = "px_per_mm")]
+    pub scale: Option<String>,
+    /// Print resolution for --scale, dots per inch.
+    #[arg(long, default_value_t = 600.0, value_name = "D")]
+    pub dpi: f64,
+    /// Pixels per millimetre of the object instead of a print scale.
+    #[arg(long, value_name = "P")]
+    pub px_per_mm: Option<f64>,
+    /// Light direction AZIMUTH,ELEVATION in degrees (azimuth counter-clockwise from the
+    /// image's up; default 45,45: from the upper left).
+    #[arg(long, value_name = "AZ,EL")]
+    pub light: Option<String>,
+    /// white or transparent.
+    #[arg(long, default_value = "white")]
+    pub background: String,
+    /// 1-bit black and white (thresholded for the vector styles, dithered otherwise).
+    #[arg(long)]
+    pub bilevel: bool,
+    /// Silhouette line width in mm (0: no silhouettes).
+    #[arg(long, value_name = "MM")]
+    pub silhouette_mm: Option<f64>,
+    /// Draw creases where the surface bends by more than DEG degrees.
+    #[arg(long, value_name = "DEG")]
+    pub creases: Option<f64>,
+    /// Smoothing scale of the curvature in mm (curvature and composite styles).
+    #[arg(long, value_name = "MM")]
+    pub curvature_scale_mm: Option<f64>,
+    /// Blank border around the object, mm.
+    #[arg(long, value_name = "MM")]
+    pub margin_mm: Option<f64>,
+    /// Unit of a scan file's coordinates (mm, cm, m); guessed when absent.
+    #[arg(long, value_name = "UNIT")]
+    pub units: Option<String>,
+    /// For finds that are not vessels: the scan axis that is up (x, y, z, -x, -y, -z;
+    /// default y for OBJ and glTF, z otherwise).
+    #[arg(long, value_name = "AXIS")]
+    pub up: Option<String>,
+    /// Output file (.png or .svg).
+    #[arg(short = 'o', long = "output", value_name = "OUT")]
+    pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub out: Output,
 }
 
 /// Output options shared by the reporting commands.

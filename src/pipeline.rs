@@ -6,17 +6,21 @@
 //! [`compute_measure`] (pure geometry on the original, no catalogue), [`store_measure`] (one
 //! transaction per find: the whole result or nothing).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde_json::json;
 
 use crate::catalogue::{
-    Archive, CatalogueError, NewAnalysis, NewMeasurement, NewProfile, ScanRecord, record_job,
-    replace_analysis,
+    Archive, CatalogueError, NewAnalysis, NewFigure, NewMeasurement, NewProfile, ScanRecord,
+    record_figure, record_job, replace_analysis,
 };
 use crate::mesh::Units;
 use crate::mesh::io::{self as meshio, LoadError, LoadOptions};
+use crate::mesh::prepare::Prepared;
+use crate::render::figure::{Format, RenderError, RenderParams, encode, render};
+use crate::render::output::write_atomic;
+use crate::render::scene::{Scene, UpAxis};
 use crate::vessel::analyze::{self, Analysis, AnalysisParams, AnalyzeError};
 
 /// The kind under which measurements are stored in the catalogue's `analyses` table.
@@ -35,6 +39,10 @@ pub enum PipelineError {
     Units { path: PathBuf, units: String },
     #[error("{}: {error}", path.display())]
     Analyze { path: PathBuf, error: AnalyzeError },
+    #[error("{inventory_no}: the find has no scan to draw")]
+    NoScan { inventory_no: String },
+    #[error("{}: {error}", path.display())]
+    Render { path: PathBuf, error: RenderError },
     #[error("cannot serialise the result: {0}")]
     Json(#[from] serde_json::Error),
 }
@@ -102,6 +110,16 @@ pub fn compute_measure(
     path: &std::path::Path,
     params: &AnalysisParams,
 ) -> Result<Measured, PipelineError> {
+    compute_measure_prepared(scan, path, params).map(|(m, _)| m)
+}
+
+/// [`compute_measure`], also returning the prepared mesh the analysis measured (`None` for a
+/// point cloud): the mesh figures are drawn from.
+pub fn compute_measure_prepared(
+    scan: &ScanRecord,
+    path: &std::path::Path,
+    params: &AnalysisParams,
+) -> Result<(Measured, Option<Prepared>), PipelineError> {
     let t0 = Instant::now();
     let units: Units = scan.units.parse().map_err(|_| PipelineError::Units {
         path: path.to_path_buf(),
@@ -114,15 +132,20 @@ pub fn compute_measure(
             recorded: scan.sha256.clone(),
         });
     }
-    let analysis =
-        analyze::analyze(&loaded.mesh, params).map_err(|error| PipelineError::Analyze {
-            path: path.to_path_buf(),
-            error,
+    let (analysis, prepared) =
+        analyze::analyze_prepared(&loaded.mesh, params).map_err(|error| {
+            PipelineError::Analyze {
+                path: path.to_path_buf(),
+                error,
+            }
         })?;
-    Ok(Measured {
-        analysis,
-        seconds: t0.elapsed().as_secs_f64(),
-    })
+    Ok((
+        Measured {
+            analysis,
+            seconds: t0.elapsed().as_secs_f64(),
+        },
+        prepared,
+    ))
 }
 
 /// The catalogue rows of an analysis.
@@ -200,4 +223,161 @@ pub fn record_measure_failure(
 ) -> Result<(), PipelineError> {
     archive.transaction(|tx| record_job(tx, find_id, MEASURE_KIND, "failed", Some(error)))?;
     Ok(())
+}
+
+/// The kind of job and figure rows written by [`render_find`].
+pub const RENDER_KIND: &str = "render";
+
+/// A figure of a find, written under `figures/` and recorded in the catalogue.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderedFind {
+    /// Path relative to the archive folder.
+    pub file: String,
+    /// Absolute path of the written file.
+    pub path: PathBuf,
+    pub sha256: String,
+    pub bytes: u64,
+    pub width: u32,
+    pub height: u32,
+    pub px_per_mm: f64,
+    /// The encoded file.
+    pub data: Vec<u8>,
+    pub seconds: f64,
+}
+
+/// The folder of a find's figures, relative to the archive: `figures/<id>-<inventory>` with
+/// the inventory number reduced to letters, digits, `.`, `-` and `_`.
+pub fn figure_folder(find_id: i64, inventory_no: &str) -> String {
+    let safe: String = inventory_no
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '_') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    format!(
+        "{}/{find_id}-{}",
+        crate::catalogue::FIGURES_DIR,
+        safe.trim_matches('.')
+    )
+}
+
+/// sha256 of bytes, lower-case hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    let d = sha2::Sha256::digest(bytes);
+    d.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Draw a find of the archive: its original is read (and checked against its sha256) and
+/// measured (the stored measurement is brought up to date first when it is not), the scene
+/// drawn in the measurement's frame, the file written atomically under the find's figure
+/// folder and recorded in the catalogue with its parameters and provenance, in one
+/// transaction.
+pub fn render_find(
+    archive: &mut Archive,
+    find_id: i64,
+    params: &RenderParams,
+    format: Format,
+    up: Option<UpAxis>,
+    measure: &AnalysisParams,
+) -> Result<RenderedFind, PipelineError> {
+    let t0 = Instant::now();
+    let inventory_no = archive.find_detail(find_id)?.meta.inventory_no;
+    let (scan, path, stale) = match plan_measure(archive, find_id, measure, false)? {
+        MeasurePlan::NoScan => return Err(PipelineError::NoScan { inventory_no }),
+        MeasurePlan::Measure { scan, path } => (*scan, path, true),
+        MeasurePlan::UpToDate => {
+            let Some(scan) = archive.scans_of(find_id)?.into_iter().next() else {
+                return Err(PipelineError::NoScan { inventory_no });
+            };
+            let path = archive.root().join(&scan.file);
+            (scan, path, false)
+        }
+    };
+    let (measured, prepared) = compute_measure_prepared(&scan, &path, measure)?;
+    if stale {
+        store_measure(archive, find_id, &scan, &measured, measure)?;
+    }
+    let Some(prepared) = prepared else {
+        return Err(PipelineError::Render {
+            path: path.clone(),
+            error: RenderError::NoFaces,
+        });
+    };
+    let up = up.unwrap_or_else(|| UpAxis::for_file(Path::new(&format!("x.{}", scan.format))));
+    let scene = Scene::from_analysis(
+        &prepared.mesh,
+        prepared.filled.clone(),
+        &measured.analysis,
+        up,
+    );
+    let render_err = |error| PipelineError::Render {
+        path: path.clone(),
+        error,
+    };
+    let figure = render(&scene, params).map_err(render_err)?;
+    let provenance = figure_provenance(params, &scene, &scan.sha256);
+    let data = encode(&figure, params, format, &provenance).map_err(render_err)?;
+    let name = format!(
+        "{}-{}-{}.{}",
+        params.style.name(),
+        params.view.name(),
+        &sha256_hex(provenance.to_string().as_bytes())[..8],
+        format.extension()
+    );
+    let file = format!("{}/{name}", figure_folder(find_id, &inventory_no));
+    let abs = archive.root().join(&file);
+    write_atomic(&abs, &data).map_err(|e| render_err(RenderError::Output(e)))?;
+    let sha = sha256_hex(&data);
+    let record = NewFigure {
+        kind: RENDER_KIND.into(),
+        style: Some(params.style.name().into()),
+        parameters: provenance,
+        file: file.clone(),
+        sha256: sha.clone(),
+        bytes: data.len() as u64,
+        px_per_mm: Some(figure.camera.px_per_mm),
+        software_version: crate::VERSION.into(),
+        input_sha256: scan.sha256.clone(),
+    };
+    let stored = archive.transaction(|tx| {
+        record_figure(tx, find_id, &record)?;
+        record_job(tx, find_id, RENDER_KIND, "done", None)?;
+        Ok::<_, CatalogueError>(())
+    });
+    if let Err(e) = stored {
+        let _ = std::fs::remove_file(&abs);
+        return Err(e.into());
+    }
+    Ok(RenderedFind {
+        file,
+        path: abs,
+        sha256: sha,
+        bytes: data.len() as u64,
+        width: figure.camera.width,
+        height: figure.camera.height,
+        px_per_mm: figure.camera.px_per_mm,
+        data,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// What is recorded with a figure: the method, the exact parameters, the frame it was drawn
+/// in, the software version and the original's sha256.
+pub fn figure_provenance(
+    params: &RenderParams,
+    scene: &Scene,
+    input_sha256: &str,
+) -> serde_json::Value {
+    json!({
+        "method": crate::render::figure::METHOD,
+        "parameters": params,
+        "frame": scene.frame,
+        "software_version": crate::VERSION,
+        "input_sha256": input_sha256,
+    })
 }

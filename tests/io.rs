@@ -888,10 +888,12 @@ fn content_wins_over_extension() {
         Format::Obj
     );
     assert_eq!(ok("noext", b"# hi\nv 0 0 0\n").format, Format::Obj);
+    // glTF is read by its content: an asset without geometry is empty, a GLB header that
+    // promises more bytes than the file has is truncated
     let e = err("model.gltf", br#"{"asset": {"version": "2.0"}}"#);
-    assert!(matches!(e.kind, LoadErrorKind::Unsupported(_)), "{e}");
+    assert!(matches!(e.kind, LoadErrorKind::Empty(_)), "{e}");
     let e = err("x.glb", b"glTF\x02\0\0\0rest");
-    assert!(matches!(e.kind, LoadErrorKind::Unsupported(_)), "{e}");
+    assert!(matches!(e.kind, LoadErrorKind::Truncated(_)), "{e}");
     let e = err("notes.txt", b"hello world\nthis is not a scan\n");
     assert!(
         matches!(&e.kind, LoadErrorKind::UnknownFormat(m) if m.contains("`.txt`") && m.contains("hello world")),
@@ -1270,10 +1272,18 @@ fn malformed_corpus() -> Vec<Bad> {
         Want::Empty,
         Location::File,
     ));
-    // 35. GLB.
+    // 35. GLB whose header claims more bytes than the file has.
     v.push(bad(
         "scan.glb",
         b"glTF\x02\0\0\0\x10\0\0\0".to_vec(),
+        Want::Truncated,
+        Location::Byte(8),
+    ));
+    // 35b. glTF that needs a decompressor sherd does not have.
+    v.push(bad(
+        "draco.gltf",
+        br#"{"asset":{"version":"2.0"},"extensionsRequired":["KHR_draco_mesh_compression"]}"#
+            .to_vec(),
         Want::Unsupported,
         Location::File,
     ));

@@ -15,8 +15,8 @@ mod store;
 
 pub use records::*;
 pub use store::{
-    Archive, Change, FindColumn, NewAnalysis, NewMeasurement, NewProfile, NewScan, insert_scan,
-    record_job, replace_analysis, upsert_find, upsert_find_change,
+    Archive, Change, FindColumn, NewAnalysis, NewFigure, NewMeasurement, NewProfile, NewScan,
+    insert_scan, record_figure, record_job, replace_analysis, upsert_find, upsert_find_change,
 };
 
 use std::path::PathBuf;

@@ -85,6 +85,57 @@ pub struct NewAnalysis {
     pub profiles: Vec<NewProfile>,
 }
 
+/// A figure file to record (see [`record_figure`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewFigure {
+    /// `render`, `plate`, `section`, `unrolling`, ...
+    pub kind: String,
+    pub style: Option<String>,
+    /// The exact parameters the figure was made with.
+    pub parameters: serde_json::Value,
+    /// Path relative to the archive folder.
+    pub file: String,
+    pub sha256: String,
+    pub bytes: u64,
+    pub px_per_mm: Option<f64>,
+    pub software_version: String,
+    /// sha256 of the original the figure was drawn from.
+    pub input_sha256: String,
+}
+
+/// Record a figure of a find, replacing the row of an earlier figure written to the same
+/// file. Call inside a transaction (after the file is in place).
+pub fn record_figure(tx: &Transaction<'_>, find_id: i64, f: &NewFigure) -> Result<i64> {
+    let err = |source| CatalogueError::Sqlite {
+        path: PathBuf::from(CATALOGUE_FILE),
+        source,
+    };
+    tx.execute(
+        "DELETE FROM figures WHERE find_id = ?1 AND file = ?2",
+        params![find_id, f.file],
+    )
+    .map_err(err)?;
+    tx.execute(
+        "INSERT INTO figures (find_id, kind, style, parameters, file, sha256, bytes, px_per_mm,
+                              software_version, input_sha256)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
+        params![
+            find_id,
+            f.kind,
+            f.style,
+            f.parameters.to_string(),
+            f.file,
+            f.sha256,
+            f.bytes as i64,
+            f.px_per_mm,
+            f.software_version,
+            f.input_sha256,
+        ],
+    )
+    .map_err(err)?;
+    Ok(tx.last_insert_rowid())
+}
+
 /// Record a finished job on a find (`state`: `done`, `failed` or `cancelled`; `error` for a
 /// failure). The latest job decides whether a find is listed as failed.
 pub fn record_job(

@@ -829,6 +829,87 @@ fn mean_edge_length(pos: &[DVec3], tris: &[[u32; 3]]) -> f64 {
     sums.iter().sum::<f64>() / (3 * tris.len()) as f64
 }
 
+/// Vertex normals smoothed to several scales, for multi-scale shading.
+///
+/// `scales_mm` are standard deviations σ in mm, each finite and ≥ 0, in non-decreasing
+/// order. The result has one field per scale: unit normals (Max-weighted one-ring normals,
+/// [`super::normals::vertex_normals`], diffused over the mesh edges to a Gaussian of σ, with
+/// the same diffusion as [`principal_curvatures`], then normalised); zero for vertices
+/// without a face of positive area. σ = 0 gives the one-ring normals themselves.
+///
+/// The fields are computed incrementally: variances add under diffusion, so the field at σ_i
+/// starts from the (unnormalised) field at σ_{i−1} and is diffused by
+/// `√(σ_i² − σ_{i−1}²)` only. The total cost is that of one diffusion to the largest
+/// scale, O((σ_max / mean edge)² · edges). Parallel and deterministic like
+/// [`principal_curvatures`].
+///
+/// Errors on triangle indices out of range, non-finite positions and a negative, non-finite
+/// or decreasing scale.
+pub fn multiscale_normals(
+    mesh: &Mesh,
+    scales_mm: &[f64],
+) -> Result<Vec<Vec<DVec3>>, CurvatureError> {
+    let pos = &mesh.positions;
+    let tris = &mesh.triangles;
+    let nv = pos.len();
+    let mut prev = 0.0;
+    for &s in scales_mm {
+        if !(s.is_finite() && s >= prev) {
+            return Err(CurvatureError::InvalidScale(s));
+        }
+        prev = s;
+    }
+    if let Some(vertex) = pos.iter().position(|p| !p.is_finite()) {
+        return Err(CurvatureError::NonFinitePosition { vertex });
+    }
+    for (triangle, t) in tris.iter().enumerate() {
+        if let Some(&index) = t.iter().find(|&&i| i as usize >= nv) {
+            return Err(CurvatureError::IndexOutOfRange {
+                triangle,
+                index,
+                vertices: nv,
+            });
+        }
+    }
+    if scales_mm.is_empty() {
+        return Ok(Vec::new());
+    }
+    let vf = Csr::vertex_faces(nv, tris);
+    let raw = normals_from(pos, tris, &vf);
+    let needs_step = scales_mm.iter().any(|&s| s > 0.0);
+    let step = if needs_step {
+        Some(vertex_pass(pos, tris, &vf, &raw, None, true).step)
+    } else {
+        None
+    };
+    drop(vf);
+    let mut current = raw;
+    let mut sigma_done = 0.0f64;
+    let mut out = Vec::with_capacity(scales_mm.len());
+    for &s in scales_mm {
+        let inc2 = s * s - sigma_done * sigma_done;
+        if let (Some(step), true) = (step.as_ref(), inc2 > 0.0) {
+            current = step.diffuse(current, inc2.sqrt(), |x, b, k, v| {
+                let (nbr, w, _) = b.row(k);
+                let mut acc = x[v] * b.own[k];
+                for (&j, &c) in nbr.iter().zip(w) {
+                    acc += x[j as usize] * c;
+                }
+                acc
+            });
+            sigma_done = s;
+        }
+        out.push(
+            current
+                .par_iter()
+                .with_min_len(4096)
+                .map(|n| n.normalize_or_zero())
+                .collect(),
+        );
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

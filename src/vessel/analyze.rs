@@ -46,7 +46,7 @@ use super::base::{OrientParams, Orientation, UpCue, orient};
 use super::measure::{MeasureParams, ProfileMeasurements, measure_profile};
 use super::profile::{Profile, ProfileParams, extract_profile};
 use crate::mesh::Mesh;
-use crate::mesh::prepare::{PrepareError, PrepareParams, prepare};
+use crate::mesh::prepare::{PrepareError, PrepareParams, Prepared, prepare};
 
 /// Name and version of the analysis method (stored with every result).
 pub const METHOD: &str = "sherd.analyze/1";
@@ -502,18 +502,33 @@ fn snake(f: OrientFlag) -> String {
 
 /// Measure a find (see the module documentation). `mesh` is in millimetres.
 pub fn analyze(mesh: &Mesh, params: &AnalysisParams) -> Result<Analysis, AnalyzeError> {
+    analyze_prepared(mesh, params).map(|(a, _)| a)
+}
+
+/// [`analyze`], also returning the prepared (derived) mesh it measured, with its filled faces
+/// marked (`None` for a point cloud). Figures are drawn from this mesh in the frame of the
+/// analysis.
+pub fn analyze_prepared(
+    mesh: &Mesh,
+    params: &AnalysisParams,
+) -> Result<(Analysis, Option<Prepared>), AnalyzeError> {
+    let prepared = if mesh.triangles.is_empty() {
+        None
+    } else {
+        Some(prepare(mesh, &params.prepare)?)
+    };
+    let analysis = analyze_on(mesh, prepared.as_ref(), params)?;
+    Ok((analysis, prepared))
+}
+
+fn analyze_on(
+    mesh: &Mesh,
+    prepared: Option<&Prepared>,
+    params: &AnalysisParams,
+) -> Result<Analysis, AnalyzeError> {
     let mut flags: Vec<Flag> = Vec::new();
     let mut preparation = PreparationSummary::default();
-    let prepared;
-    let work: &Mesh = if mesh.triangles.is_empty() {
-        flags.push(Flag::new(
-            "point_cloud",
-            None,
-            "a point cloud: oriented from its normals; sections and the profile need faces",
-        ));
-        mesh
-    } else {
-        prepared = prepare(mesh, &params.prepare)?;
+    let work: &Mesh = if let Some(prepared) = prepared.filter(|_| !mesh.triangles.is_empty()) {
         let r = &prepared.report;
         preparation = PreparationSummary {
             welded_vertices: r.welded_vertices,
@@ -534,6 +549,13 @@ pub fn analyze(mesh: &Mesh, params: &AnalysisParams) -> Result<Analysis, Analyze
             ));
         }
         &prepared.mesh
+    } else {
+        flags.push(Flag::new(
+            "point_cloud",
+            None,
+            "a point cloud: oriented from its normals; sections and the profile need faces",
+        ));
+        mesh
     };
 
     let o = orient(work, &params.orient)?;

@@ -13,10 +13,17 @@
 //!   including negative ones, polygons fan triangulated. Positions are the file's `v` records
 //!   in order. Material libraries and their textures are checked and reported as warnings.
 //! - STL ([`stl`]): ascii and binary; vertices are welded by exact position.
+//! - glTF 2.0 ([`gltf`]): `.gltf` (external or `data:` buffers) and `.glb`; the scene graph
+//!   with node transforms, triangles, strips, fans (points when there are no triangles),
+//!   normals, colours and texture coordinates. glTF is in metres by specification, so a glTF
+//!   scan is read as metres unless a unit is given (not guessed). Draco and meshopt
+//!   compressed files are an error saying how to convert them.
 //!
 //! [`load`] reads a file, [`load_bytes`] parses bytes already in memory; both compute the
-//! sha256 of the bytes (in parallel with parsing) and convert to millimetres.
+//! sha256 of the bytes (in parallel with parsing) and convert to millimetres. Only [`load`]
+//! reads the external buffer files of a `.gltf`.
 
+pub mod gltf;
 pub mod obj;
 pub mod ply;
 pub mod stl;
@@ -45,6 +52,10 @@ pub enum Format {
     StlAscii,
     /// STL, binary (80-byte header, triangle count, 50 bytes per triangle).
     StlBinary,
+    /// glTF 2.0, JSON (`.gltf`).
+    Gltf,
+    /// glTF 2.0, binary container (`.glb`).
+    Glb,
 }
 
 impl Format {
@@ -57,6 +68,8 @@ impl Format {
             Format::Obj => "obj",
             Format::StlAscii => "stl_ascii",
             Format::StlBinary => "stl_binary",
+            Format::Gltf => "gltf",
+            Format::Glb => "glb",
         }
     }
 
@@ -66,6 +79,17 @@ impl Format {
             Format::PlyAscii | Format::PlyBinaryLe | Format::PlyBinaryBe => "ply",
             Format::Obj => "obj",
             Format::StlAscii | Format::StlBinary => "stl",
+            Format::Gltf => "gltf",
+            Format::Glb => "glb",
+        }
+    }
+
+    /// The unit the format's specification fixes, if any (glTF: metres). A file of such a
+    /// format is read in that unit unless [`LoadOptions::units`] says otherwise.
+    pub fn specified_units(self) -> Option<Units> {
+        match self {
+            Format::Gltf | Format::Glb => Some(Units::M),
+            _ => None,
         }
     }
 }
@@ -79,7 +103,8 @@ impl std::fmt::Display for Format {
 /// Options for [`load`].
 #[derive(Debug, Clone, Default)]
 pub struct LoadOptions {
-    /// The unit of the file's coordinates; `None` guesses it from the size.
+    /// The unit of the file's coordinates; `None` takes the unit the format specifies
+    /// (glTF: metres) or else guesses it from the size.
     pub units: Option<Units>,
 }
 
@@ -96,7 +121,7 @@ pub struct Scan {
     pub sha256: String,
     /// Size of the file in bytes.
     pub file_bytes: u64,
-    /// The unit of the file's coordinates (given or guessed).
+    /// The unit of the file's coordinates (given, fixed by the format, or guessed).
     pub units: Units,
     /// True when `units` was guessed from the size of the scan.
     pub units_guessed: bool,
@@ -149,7 +174,8 @@ pub enum LoadErrorKind {
     /// The content is not one of the formats sherd reads; says what was seen.
     #[error("unknown scan format ({0})")]
     UnknownFormat(String),
-    /// A recognised format sherd does not read (glTF, ...).
+    /// A recognised format (or a part of one) sherd does not read (Draco-compressed glTF,
+    /// ...).
     #[error("unsupported: {0}")]
     Unsupported(String),
     /// A PLY header (or an STL header) is malformed.
@@ -251,15 +277,27 @@ pub(crate) struct Parsed {
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Scan, LoadError> {
     let bytes = std::fs::read(path)
         .map_err(|e| LoadError::new(path, Location::File, LoadErrorKind::Io(e)))?;
-    load_bytes(path, &bytes, opts)
+    load_from(path, &bytes, opts, true)
 }
 
 /// Parse the bytes of a scan file already in memory.
 ///
 /// `path` names the file in messages, gives the extension used when the content is
-/// ambiguous, and is the folder in which an OBJ's material libraries are looked for.
+/// ambiguous, and is the folder in which an OBJ's material libraries are looked for. The
+/// external buffer files of a `.gltf` are not read (a `.glb`, or a `.gltf` with `data:`
+/// buffers, is complete in its bytes); a `.gltf` that needs one is an error naming it.
 pub fn load_bytes(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Scan, LoadError> {
-    let (sha256, parsed) = rayon::join(|| sha256_hex(bytes), || parse(path, bytes));
+    load_from(path, bytes, opts, false)
+}
+
+/// [`load_bytes`], reading external glTF buffers beside `path` when `external` is set.
+fn load_from(
+    path: &Path,
+    bytes: &[u8],
+    opts: &LoadOptions,
+    external: bool,
+) -> Result<Scan, LoadError> {
+    let (sha256, parsed) = rayon::join(|| sha256_hex(bytes), || parse(path, bytes, external));
     let Parsed {
         mut mesh,
         format,
@@ -272,9 +310,19 @@ pub fn load_bytes(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Scan,
             LoadErrorKind::Empty(format!("no vertices in the {} file", format.extension())),
         ));
     };
-    let (units, units_guessed) = match opts.units {
-        Some(u) => (u, false),
-        None => (Units::guess_from_extent((hi - lo).max_element()), true),
+    let extent = (hi - lo).max_element();
+    let (units, units_guessed) = match (opts.units, format.specified_units()) {
+        (Some(u), _) => (u, false),
+        (None, Some(u)) => {
+            if u == Units::M && extent > 10.0 {
+                warnings.push(format!(
+                    "the {format} format is in metres, which makes this scan {extent:.1} m \
+                     across; if it was written in millimetres, load it with the unit mm"
+                ));
+            }
+            (u, false)
+        }
+        (None, None) => (Units::guess_from_extent(extent), true),
     };
     mesh.scale(units.to_mm());
     if let Some(normals) = &mut mesh.normals {
@@ -343,10 +391,15 @@ enum Family {
     Obj,
     StlAscii,
     StlBinary,
+    Gltf,
+    Glb,
 }
 
-fn parse(path: &Path, bytes: &[u8]) -> PResult<Parsed> {
+fn parse(path: &Path, bytes: &[u8], external: bool) -> PResult<Parsed> {
+    let folder = || external.then(|| path.parent().unwrap_or(Path::new("")));
     match detect(path, bytes)? {
+        Family::Gltf => gltf::parse_gltf(bytes, folder()),
+        Family::Glb => gltf::parse_glb(bytes, folder()),
         Family::Ply => ply::parse(bytes),
         Family::Obj => obj::parse(bytes, path),
         Family::StlAscii => stl::parse_ascii(bytes),
@@ -364,6 +417,9 @@ fn detect(path: &Path, bytes: &[u8]) -> PResult<Family> {
     }
     if bytes.starts_with(b"ply\n") || bytes.starts_with(b"ply\r\n") {
         return Ok(Family::Ply);
+    }
+    if gltf::is_glb(bytes) {
+        return Ok(Family::Glb);
     }
     if stl::size_rule_holds(bytes) {
         return Ok(Family::StlBinary);
@@ -384,6 +440,9 @@ fn detect(path: &Path, bytes: &[u8]) -> PResult<Family> {
     if textual && obj::looks_like_obj(sample) {
         return Ok(Family::Obj);
     }
+    if textual && gltf::looks_like_gltf_json(bytes) {
+        return Ok(Family::Gltf);
+    }
     if let Some(what) = known_unsupported(bytes) {
         return Err(fail(Location::File, LoadErrorKind::Unsupported(what)));
     }
@@ -392,6 +451,8 @@ fn detect(path: &Path, bytes: &[u8]) -> PResult<Family> {
         "obj" if textual => Ok(Family::Obj),
         "stl" if textual && stl::starts_with_solid(bytes) => Ok(Family::StlAscii),
         "stl" => Ok(Family::StlBinary),
+        "gltf" => Ok(Family::Gltf),
+        "glb" => Ok(Family::Glb),
         _ => {
             let ext_note = if ext.is_empty() {
                 "no extension".to_string()
@@ -409,12 +470,6 @@ fn detect(path: &Path, bytes: &[u8]) -> PResult<Family> {
 /// Recognise a few formats that are scans or images sherd does not read.
 fn known_unsupported(bytes: &[u8]) -> Option<String> {
     let head = &bytes[..bytes.len().min(512)];
-    if head.starts_with(b"glTF") {
-        return Some("binary glTF (GLB) scans are not read; convert to PLY or OBJ".into());
-    }
-    if head.starts_with(b"{") && text::contains(head, b"\"asset\"") {
-        return Some("glTF scans are not read; convert to PLY or OBJ".into());
-    }
     if head.starts_with(b"\x89PNG") {
         return Some("this is a PNG image, not a scan".into());
     }

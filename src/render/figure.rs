@@ -1,0 +1,519 @@
+//! One figure: a scene drawn in one style from one view at one scale, with its parameters
+//! recorded, encoded as PNG or SVG.
+
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use super::bvh::Bvh;
+use super::camera::{Camera, CameraError, Scale, View};
+use super::hatch::{self, HatchParams, PrincipalFieldParams, StippleParams, VectorDrawing};
+use super::lines::{LineParams, apply_mask, line_mask};
+use super::occlusion::{self, OcclusionParams};
+use super::outline::{self, Loop};
+use super::output::{self, Background, Bilevel, OutputError, PngOptions};
+use super::raster::{self, GBuffer, NO_TRIANGLE};
+use super::scene::Scene;
+use super::shade::{self, ShadeInput, ShadeStyle};
+use super::{Light, ToneImage};
+use crate::mesh::curvature::{Curvature, CurvatureParams, principal_curvatures};
+use crate::mesh::normals::vertex_normals;
+
+/// The method name recorded with every figure.
+pub const METHOD: &str = "sherd.render/1";
+
+/// The documentation styles (see each module for the method).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Style {
+    /// Lambert plus a Blinn–Phong highlight.
+    Phong,
+    /// A smooth gradient from the lit pole to the opposite pole.
+    Diffuse,
+    /// Squared diffuse from the viewer.
+    Headlight,
+    /// A key light and a weaker light from the opposite side, in a few tones.
+    Cartoon,
+    /// Multi-scale exaggerated shading (Rusinkiewicz, Burns & DeCarlo 2006).
+    Exaggerated,
+    /// The first principal curvature on a grey base: concave darker, convex brighter.
+    Curvature,
+    /// Cartoon combined with curvature: the documentation default.
+    Composite,
+    /// Ambient occlusion (sky light) by ray casting.
+    Occlusion,
+    /// Weighted Voronoi stippling of the composite tone (vector).
+    Stipple,
+    /// Image-space hatching of the composite tone (vector).
+    Hatch,
+    /// Hatching along the principal curvature directions (vector).
+    HatchPrincipal,
+}
+
+/// Every style, in the order of the documentation.
+pub const STYLES: [Style; 11] = [
+    Style::Phong,
+    Style::Diffuse,
+    Style::Headlight,
+    Style::Cartoon,
+    Style::Exaggerated,
+    Style::Curvature,
+    Style::Composite,
+    Style::Occlusion,
+    Style::Stipple,
+    Style::Hatch,
+    Style::HatchPrincipal,
+];
+
+impl Style {
+    /// The name on the command line and in file names.
+    pub fn name(self) -> &'static str {
+        match self {
+            Style::Phong => "phong",
+            Style::Diffuse => "diffuse",
+            Style::Headlight => "headlight",
+            Style::Cartoon => "cartoon",
+            Style::Exaggerated => "exaggerated",
+            Style::Curvature => "curvature",
+            Style::Composite => "composite",
+            Style::Occlusion => "occlusion",
+            Style::Stipple => "stipple",
+            Style::Hatch => "hatch",
+            Style::HatchPrincipal => "hatch_principal",
+        }
+    }
+
+    /// Parse a style name (`hatch-principal` also accepted).
+    pub fn parse(s: &str) -> Option<Style> {
+        let s = s.trim().to_ascii_lowercase().replace('-', "_");
+        STYLES.into_iter().find(|st| st.name() == s)
+    }
+
+    /// Stippling and hatching: drawn as vector strokes and dots.
+    pub fn is_vector(self) -> bool {
+        matches!(self, Style::Stipple | Style::Hatch | Style::HatchPrincipal)
+    }
+}
+
+/// Errors of rendering.
+#[derive(Debug, Error)]
+pub enum RenderError {
+    #[error(transparent)]
+    Camera(#[from] CameraError),
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error("a point cloud has no surface to draw (it has no faces)")]
+    NoFaces,
+    #[error("invalid parameter {name} = {value}: {reason}")]
+    Parameter {
+        name: &'static str,
+        value: f64,
+        reason: &'static str,
+    },
+    #[error("{0}")]
+    Style(String),
+}
+
+/// The file formats of figures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Format {
+    /// 8-bit grey (or 1-bit) PNG with the resolution in pHYs.
+    Png,
+    /// SVG true to scale (mm): vector strokes, dots and outline for the vector styles, the
+    /// raster image embedded for the others.
+    Svg,
+}
+
+impl Format {
+    /// The format named by a file's extension (`.png`, `.svg`).
+    pub fn from_path(path: &std::path::Path) -> Option<Format> {
+        match path
+            .extension()?
+            .to_string_lossy()
+            .to_ascii_lowercase()
+            .as_str()
+        {
+            "png" => Some(Format::Png),
+            "svg" => Some(Format::Svg),
+            _ => None,
+        }
+    }
+
+    /// The file extension.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Format::Png => "png",
+            Format::Svg => "svg",
+        }
+    }
+}
+
+/// Everything a figure is made with (recorded with it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RenderParams {
+    pub style: Style,
+    pub view: View,
+    pub scale: Scale,
+    /// Where the light comes from (shaded styles and the occlusion style's key light).
+    pub light: Light,
+    /// Blank border around the object (mm).
+    pub margin_mm: f64,
+    pub background: Background,
+    pub bilevel: Bilevel,
+    /// Silhouettes (inside the object, on by default) and creases (off by default).
+    pub lines: LineParams,
+    /// Reconstructed (hole-filled) surface is drawn lighter: its darkness `1 − tone` is
+    /// multiplied by this factor in [0, 1] (1: not distinguished).
+    pub filled_darkness: f64,
+    /// The shading style with its parameters: the figure's tone for the shaded styles, the
+    /// tone that the stipples and hatches follow for the vector styles.
+    pub shade: Option<ShadeStyle>,
+    pub occlusion: Option<OcclusionParams>,
+    pub stipple: Option<StippleParams>,
+    pub hatch: Option<HatchParams>,
+    /// The principal direction field of `hatch_principal`.
+    pub principal: Option<PrincipalFieldParams>,
+    /// Smoothing scale (mm) of the curvature whose principal directions `hatch_principal`
+    /// follows: the scale of the vessel's form, not of its decoration.
+    pub direction_scale_mm: Option<f64>,
+}
+
+impl Default for RenderParams {
+    /// The documentation default: composite, front view, 1:1 at 600 dpi.
+    fn default() -> RenderParams {
+        RenderParams::for_style(Style::Composite)
+    }
+}
+
+impl RenderParams {
+    /// The defaults of `style`: front view, 1:1 at 600 dpi, light from the upper left,
+    /// white background, silhouettes 0.3 mm, reconstructed surface at 40 % darkness.
+    pub fn for_style(style: Style) -> RenderParams {
+        let shade = match style {
+            Style::Occlusion => None,
+            s if s.is_vector() => Some(ShadeStyle::default()),
+            s => ShadeStyle::from_name(s.name()),
+        };
+        RenderParams {
+            style,
+            view: View::Front,
+            scale: Scale::default(),
+            light: Light::default(),
+            margin_mm: 2.0,
+            background: Background::White,
+            bilevel: Bilevel::Off,
+            lines: LineParams::default(),
+            filled_darkness: 0.4,
+            shade,
+            occlusion: (style == Style::Occlusion).then(OcclusionParams::default),
+            stipple: (style == Style::Stipple).then(StippleParams::default),
+            hatch: matches!(style, Style::Hatch | Style::HatchPrincipal).then(HatchParams::default),
+            principal: (style == Style::HatchPrincipal).then(PrincipalFieldParams::default),
+            direction_scale_mm: (style == Style::HatchPrincipal).then_some(2.0),
+        }
+    }
+
+    /// Silhouette width in mm; 0 turns silhouettes off.
+    pub fn set_silhouette_mm(&mut self, width_mm: f64) {
+        if width_mm == 0.0 {
+            self.lines.silhouette.enabled = false;
+        } else {
+            self.lines.silhouette.enabled = true;
+            self.lines.silhouette.width_mm = width_mm;
+        }
+    }
+
+    /// Draw creases above `angle_deg`.
+    pub fn set_creases(&mut self, angle_deg: Option<f64>) {
+        if let Some(a) = angle_deg {
+            self.lines.crease.enabled = true;
+            self.lines.crease.angle_deg = a;
+        }
+    }
+
+    /// The smoothing scale of the curvature of the `curvature` and `composite` tones.
+    pub fn set_curvature_scale_mm(&mut self, scale_mm: f64) {
+        match &mut self.shade {
+            Some(ShadeStyle::Curvature(c)) => c.scale_mm = scale_mm,
+            Some(ShadeStyle::Composite(c)) => c.curvature.scale_mm = scale_mm,
+            _ => {}
+        }
+    }
+
+    /// Check the parameters that are this module's own (the styles check theirs).
+    pub fn validate(&self) -> Result<(), RenderError> {
+        let bad = |name, value, reason| {
+            Err(RenderError::Parameter {
+                name,
+                value,
+                reason,
+            })
+        };
+        let px = self.scale.px_per_mm();
+        if !(px > 0.0 && px.is_finite()) {
+            return bad("px_per_mm", px, "must be a positive number");
+        }
+        if !(self.margin_mm >= 0.0 && self.margin_mm.is_finite()) {
+            return bad("margin_mm", self.margin_mm, "must be ≥ 0 mm");
+        }
+        if !(0.0..=1.0).contains(&self.filled_darkness) {
+            return bad(
+                "filled_darkness",
+                self.filled_darkness,
+                "must be within 0..1",
+            );
+        }
+        let s = &self.lines.silhouette;
+        if s.enabled && !(s.width_mm > 0.0 && s.width_mm.is_finite()) {
+            return bad(
+                "silhouette_mm",
+                s.width_mm,
+                "must be a positive width in mm (0 turns silhouettes off)",
+            );
+        }
+        let c = &self.lines.crease;
+        if c.enabled && !(c.angle_deg > 0.0 && c.angle_deg < 180.0) {
+            return bad(
+                "creases",
+                c.angle_deg,
+                "must be an angle between 0 and 180 degrees",
+            );
+        }
+        if let Some(d) = self.direction_scale_mm
+            && !(d > 0.0 && d.is_finite())
+        {
+            return bad("direction_scale_mm", d, "must be a positive scale in mm");
+        }
+        if self.bilevel != Bilevel::Off && self.background == Background::Transparent {
+            return Err(RenderError::Output(OutputError::BilevelTransparent));
+        }
+        Ok(())
+    }
+}
+
+/// A drawn figure, ready to encode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    /// The figure as tones (background NaN), lines drawn in.
+    pub image: ToneImage,
+    /// The vector strokes and dots of the vector styles.
+    pub vector: Option<VectorDrawing>,
+    /// The object's outline (pixel coordinates) for vector silhouettes.
+    pub outline: Vec<Loop>,
+    pub camera: Camera,
+    /// The parameters as used, with every default resolved to its value (mm).
+    pub resolved: RenderParams,
+}
+
+/// Per-pixel flags of pixels showing reconstructed surface.
+fn filled_pixels(gbuf: &GBuffer, filled: &[bool]) -> Vec<bool> {
+    gbuf.tri
+        .par_iter()
+        .map(|&t| t != NO_TRIANGLE && filled.get(t as usize).copied().unwrap_or(false))
+        .collect()
+}
+
+/// Draw `scene` with `params` (see the module documentation of [`crate::render`]).
+pub fn render(scene: &Scene, params: &RenderParams) -> Result<Figure, RenderError> {
+    params.validate()?;
+    let mesh = &scene.mesh;
+    if mesh.triangles.is_empty() {
+        return Err(RenderError::NoFaces);
+    }
+    let mut resolved = params.clone();
+    let px = params.scale.px_per_mm();
+    let camera = Camera::fit(&mesh.positions, params.view, px, params.margin_mm)?;
+    let screen: Vec<DVec3> = mesh
+        .positions
+        .par_iter()
+        .with_min_len(4096)
+        .map(|&p| camera.project(p))
+        .collect();
+    let gbuf = raster::rasterize(&screen, &mesh.triangles, camera.width, camera.height);
+    let normals = vertex_normals(mesh);
+    let style_err = |e: &dyn std::fmt::Display| RenderError::Style(e.to_string());
+
+    // the tone of the shaded styles (and the tone the vector styles follow)
+    let mut curvature_cache: Option<(f64, Curvature)> = None;
+    let mut curvature_at = |scale: f64| -> Result<Curvature, RenderError> {
+        if let Some((s, c)) = &curvature_cache
+            && *s == scale
+        {
+            return Ok(c.clone());
+        }
+        let c = principal_curvatures(
+            mesh,
+            &CurvatureParams {
+                scale_mm: Some(scale),
+            },
+        )
+        .map_err(|e| style_err(&e))?;
+        curvature_cache = Some((scale, c.clone()));
+        Ok(c)
+    };
+    let mut tone = match (&params.shade, params.style) {
+        (_, Style::Occlusion) => {
+            let mut occ = params.occlusion.unwrap_or_default();
+            occ.light = params.light;
+            let occ = occ.resolved(mesh).map_err(|e| style_err(&e))?;
+            resolved.occlusion = Some(occ);
+            let bvh = Bvh::build(&mesh.positions, &mesh.triangles).map_err(|e| style_err(&e))?;
+            occlusion::occlusion(&camera, &gbuf, &screen, mesh, &normals, &bvh, &occ)
+                .map_err(|e| style_err(&e))?
+        }
+        (Some(style), _) => {
+            let curvature = match style.curvature_scale_mm(px) {
+                Some(s) => {
+                    resolved.set_curvature_scale_mm(s);
+                    Some(curvature_at(s)?)
+                }
+                None => None,
+            };
+            let scale_normals = match style {
+                ShadeStyle::Exaggerated(e) => {
+                    Some(shade::exaggerated_normals(mesh, e).map_err(|e| style_err(&e))?)
+                }
+                _ => None,
+            };
+            let input = ShadeInput {
+                camera: &camera,
+                gbuf: &gbuf,
+                screen: &screen,
+                mesh,
+                normals: &normals,
+                curvature: curvature.as_ref(),
+                scale_normals: scale_normals.as_deref(),
+            };
+            shade::shade(&input, style, params.light).map_err(|e| style_err(&e))?
+        }
+        (None, s) => {
+            return Err(RenderError::Style(format!(
+                "the {} style needs shading parameters",
+                s.name()
+            )));
+        }
+    };
+
+    // reconstructed surface: lighter
+    if !scene.filled.is_empty() && params.filled_darkness < 1.0 {
+        let f = filled_pixels(&gbuf, &scene.filled);
+        let k = params.filled_darkness as f32;
+        tone.tone
+            .par_iter_mut()
+            .zip(f.par_iter())
+            .filter(|(_, f)| **f)
+            .for_each(|(t, _)| *t = 1.0 - (1.0 - *t) * k);
+    }
+
+    let lines =
+        line_mask(&gbuf, &camera, &screen, mesh, &params.lines).map_err(|e| style_err(&e))?;
+    let covered: Vec<bool> = gbuf.tri.iter().map(|&t| t != NO_TRIANGLE).collect();
+    let mut vector = None;
+    let mut outline = Vec::new();
+    if params.style.is_vector() {
+        let drawing = match params.style {
+            Style::Stipple => {
+                let sp = params.stipple.unwrap_or_default();
+                hatch::stipple(&tone, px, &sp).map_err(|e| style_err(&e))?
+            }
+            Style::Hatch => {
+                let hp = params.hatch.unwrap_or_default();
+                hatch::hatch(&tone, px, None, &hp).map_err(|e| style_err(&e))?
+            }
+            _ => {
+                let hp = params.hatch.unwrap_or_default();
+                let fp = params.principal.unwrap_or_default();
+                let s = params.direction_scale_mm.unwrap_or(2.0);
+                resolved.direction_scale_mm = Some(s);
+                let c = curvature_at(s)?;
+                hatch::hatch_principal(mesh, &camera, &gbuf, &c, &tone, &fp, &hp)
+                    .map_err(|e| style_err(&e))?
+            }
+        };
+        let mut ink = drawing.rasterize();
+        for (i, t) in ink.tone.iter_mut().enumerate() {
+            if !covered[i] && *t >= 1.0 {
+                *t = f32::NAN;
+            }
+        }
+        tone = ink;
+        if params.lines.silhouette.enabled {
+            outline = outline::trace(&covered, camera.width, camera.height, 0.4);
+        }
+        vector = Some(drawing);
+    }
+    apply_mask(&mut tone, &lines).map_err(|e| style_err(&e))?;
+    Ok(Figure {
+        image: tone,
+        vector,
+        outline,
+        camera,
+        resolved,
+    })
+}
+
+/// Encode a figure. `provenance` (JSON) is stored in the file: a `tEXt` chunk of the PNG, the
+/// `<metadata>` of the SVG.
+pub fn encode(
+    fig: &Figure,
+    params: &RenderParams,
+    format: Format,
+    provenance: &serde_json::Value,
+) -> Result<Vec<u8>, RenderError> {
+    let dpi = params.scale.dpi();
+    let png = |text: Vec<(String, String)>| {
+        output::encode_png(
+            &fig.image,
+            &PngOptions {
+                dpi,
+                background: params.background,
+                bilevel: params.bilevel,
+                text,
+            },
+        )
+    };
+    let software = format!("sherd {}", crate::VERSION);
+    let meta = provenance.to_string();
+    match format {
+        Format::Png => Ok(png(vec![
+            ("Software".into(), software),
+            ("sherd:provenance".into(), meta),
+        ])?),
+        Format::Svg => {
+            let title = format!("{} {}", params.style.name(), params.view.name());
+            let mut svg = match &fig.vector {
+                Some(d) => {
+                    let bg = (params.background == Background::White).then_some([255u8, 255, 255]);
+                    d.to_svg(bg)
+                }
+                None => output::svg_with_png(
+                    &png(vec![("Software".into(), software.clone())])?,
+                    fig.camera.width,
+                    fig.camera.height,
+                    fig.camera.px_per_mm,
+                    &title,
+                ),
+            };
+            let mut extra = format!(
+                "<metadata id=\"sherd-provenance\">{}</metadata>\n",
+                output::xml_escape(&meta)
+            );
+            if fig.vector.is_some() && !fig.outline.is_empty() {
+                // the silhouette inside the object: a stroke of twice the width, clipped to
+                // the outline
+                let d = outline::svg_path(&fig.outline);
+                let w = params.lines.silhouette.width_mm * fig.camera.px_per_mm * 2.0;
+                extra.push_str(&format!(
+                    "<clipPath id=\"object\"><path d=\"{d}\" clip-rule=\"evenodd\"/></clipPath>\n<path d=\"{d}\" fill=\"none\" stroke=\"black\" stroke-width=\"{w:.3}\" stroke-linejoin=\"round\" clip-path=\"url(#object)\"/>\n"
+                ));
+            }
+            match svg.rfind("</svg>") {
+                Some(at) => svg.insert_str(at, &extra),
+                None => svg.push_str(&extra),
+            }
+            Ok(svg.into_bytes())
+        }
+    }
+}
