@@ -194,3 +194,67 @@ fn bvh_build_1m(bencher: divan::Bencher) {
         divan::black_box(bvh.node_count())
     });
 }
+
+/// A whole figure: projection, raster, composite shading and silhouettes of the 1M-triangle
+/// torus at about 2000 × 1500 px, with the view-independent data (normals, curvature) cached
+/// as for the second and later figures of a find.
+struct FigureScene {
+    scene: sherd::render::scene::Scene,
+    cache: std::sync::Mutex<sherd::render::figure::RenderCache>,
+}
+
+fn figure_scene() -> &'static FigureScene {
+    static S: OnceLock<FigureScene> = OnceLock::new();
+    S.get_or_init(|| {
+        let mesh = sherd::synth::torus(60.0, 25.0, 1000, 500);
+        let scene = sherd::render::scene::Scene {
+            mesh,
+            filled: Vec::new(),
+            frame: sherd::render::scene::ObjectFrame::Scan {
+                up: sherd::render::scene::UpAxis::Z,
+            },
+        };
+        let mut cache = sherd::render::figure::RenderCache::new();
+        for style in [
+            sherd::render::figure::Style::Composite,
+            sherd::render::figure::Style::Cartoon,
+        ] {
+            let p = figure_params(style);
+            sherd::render::figure::render_cached(&scene, &p, &mut cache).expect("renders");
+        }
+        FigureScene {
+            scene,
+            cache: std::sync::Mutex::new(cache),
+        }
+    })
+}
+
+fn figure_params(style: sherd::render::figure::Style) -> sherd::render::figure::RenderParams {
+    let mut p = sherd::render::figure::RenderParams::for_style(style);
+    p.view = View::Angle {
+        azimuth_deg: 30.0,
+        elevation_deg: 40.0,
+    };
+    p.scale = sherd::render::camera::Scale::PxPerMm(11.0);
+    p.margin_mm = 0.0;
+    p
+}
+
+fn figure(bencher: Bencher, style: sherd::render::figure::Style) {
+    let s = figure_scene();
+    let p = figure_params(style);
+    bencher.bench(|| {
+        let mut cache = s.cache.lock().expect("cache");
+        black_box(sherd::render::figure::render_cached(&s.scene, &p, &mut cache).expect("renders"))
+    });
+}
+
+#[divan::bench(sample_count = 10)]
+fn figure_composite_1m(bencher: Bencher) {
+    figure(bencher, sherd::render::figure::Style::Composite);
+}
+
+#[divan::bench(sample_count = 10)]
+fn figure_cartoon_1m(bencher: Bencher) {
+    figure(bencher, sherd::render::figure::Style::Cartoon);
+}

@@ -1143,6 +1143,9 @@ fn render_params(args: &RenderArgs) -> Result<RenderParams> {
     if let Some(s) = args.curvature_scale_mm {
         p.set_curvature_scale_mm(s);
     }
+    if let Some(n) = args.normal_scale_mm {
+        p.normal_scale_mm = Some(n);
+    }
     if let Some(m) = args.margin_mm {
         p.margin_mm = m;
     }

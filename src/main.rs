@@ -207,6 +207,10 @@ pub struct RenderArgs {
     /// Smoothing scale of the curvature in mm (curvature and composite styles).
     #[arg(long, value_name = "MM")]
     pub curvature_scale_mm: Option<f64>,
+    /// Smoothing scale of the shading normals in mm (default: the larger of 0.5 mm and the
+    /// scan's mean edge length).
+    #[arg(long, value_name = "MM")]
+    pub normal_scale_mm: Option<f64>,
     /// Blank border around the object, mm.
     #[arg(long, value_name = "MM")]
     pub margin_mm: Option<f64>,

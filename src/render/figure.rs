@@ -15,9 +15,12 @@ use super::outline::{self, Loop};
 use super::output::{self, Background, Bilevel, OutputError, PngOptions};
 use super::raster::{self, GBuffer, NO_TRIANGLE};
 use super::scene::Scene;
-use super::shade::{self, ShadeInput, ShadeStyle};
+use super::shade::{self, CartoonParams, CompositeParams, ShadeInput, ShadeStyle};
 use super::{Light, ToneImage};
-use crate::mesh::curvature::{Curvature, CurvatureParams, principal_curvatures};
+use crate::mesh::Mesh;
+use crate::mesh::curvature::{
+    Curvature, CurvatureParams, multiscale_normals, principal_curvatures,
+};
 use crate::mesh::normals::vertex_normals;
 
 /// The method name recorded with every figure.
@@ -164,6 +167,10 @@ pub struct RenderParams {
     pub bilevel: Bilevel,
     /// Silhouettes (inside the object, on by default) and creases (off by default).
     pub lines: LineParams,
+    /// Smoothing scale σ (mm) of the shading normals, so that scan noise and facets below it
+    /// do not fray the tone (0: the raw one-ring normals). `None`: the larger of 0.5 mm and
+    /// the mesh's mean edge length (resolved to its value in the recorded parameters).
+    pub normal_scale_mm: Option<f64>,
     /// Reconstructed (hole-filled) surface is drawn lighter: its darkness `1 − tone` is
     /// multiplied by this factor in [0, 1] (1: not distinguished).
     pub filled_darkness: f64,
@@ -193,7 +200,19 @@ impl RenderParams {
     pub fn for_style(style: Style) -> RenderParams {
         let shade = match style {
             Style::Occlusion => None,
-            s if s.is_vector() => Some(ShadeStyle::default()),
+            // the tone stipples and hatches follow: the composite with a softer, lighter
+            // cartoon (five tones, wide steps, white highlights), so dot and line density
+            // change gradually and the lit parts stay open
+            s if s.is_vector() => Some(ShadeStyle::Composite(CompositeParams {
+                cartoon: CartoonParams {
+                    levels: 5,
+                    step_width: 0.12,
+                    dark: 0.3,
+                    light: 1.0,
+                    ..CartoonParams::default()
+                },
+                ..CompositeParams::default()
+            })),
             s => ShadeStyle::from_name(s.name()),
         };
         RenderParams {
@@ -205,6 +224,7 @@ impl RenderParams {
             background: Background::White,
             bilevel: Bilevel::Off,
             lines: LineParams::default(),
+            normal_scale_mm: None,
             filled_darkness: 0.4,
             shade,
             occlusion: (style == Style::Occlusion).then(OcclusionParams::default),
@@ -258,6 +278,11 @@ impl RenderParams {
         if !(self.margin_mm >= 0.0 && self.margin_mm.is_finite()) {
             return bad("margin_mm", self.margin_mm, "must be ≥ 0 mm");
         }
+        if let Some(n) = self.normal_scale_mm
+            && !(n >= 0.0 && n.is_finite())
+        {
+            return bad("normal_scale_mm", n, "must be ≥ 0 mm");
+        }
         if !(0.0..=1.0).contains(&self.filled_darkness) {
             return bad(
                 "filled_darkness",
@@ -307,6 +332,129 @@ pub struct Figure {
     pub resolved: RenderParams,
 }
 
+/// View-independent data of one scene that several figures share: normals, curvature per
+/// scale, multi-scale normals, the BVH. Filled on first use; valid for one scene only.
+#[derive(Default)]
+pub struct RenderCache {
+    normals: Vec<(f64, Vec<DVec3>)>,
+    curvature: Vec<(f64, Curvature)>,
+    scale_normals: Vec<(Vec<f64>, Vec<Vec<DVec3>>)>,
+    bvh: Option<Bvh>,
+}
+
+impl RenderCache {
+    /// An empty cache.
+    pub fn new() -> RenderCache {
+        RenderCache::default()
+    }
+
+    /// Unit vertex normals smoothed at `scale_mm` (0: the one-ring normals of Max 1999).
+    pub fn normals(&mut self, mesh: &Mesh, scale_mm: f64) -> Result<&[DVec3], RenderError> {
+        let k = self.normals_index(mesh, scale_mm)?;
+        Ok(&self.normals[k].1)
+    }
+
+    fn normals_index(&mut self, mesh: &Mesh, scale_mm: f64) -> Result<usize, RenderError> {
+        if let Some(k) = self.normals.iter().position(|(s, _)| *s == scale_mm) {
+            return Ok(k);
+        }
+        let n = if scale_mm > 0.0 {
+            multiscale_normals(mesh, &[scale_mm])
+                .map_err(|e| RenderError::Style(e.to_string()))?
+                .pop()
+                .unwrap_or_else(|| vertex_normals(mesh))
+        } else {
+            vertex_normals(mesh)
+        };
+        self.normals.push((scale_mm, n));
+        Ok(self.normals.len() - 1)
+    }
+
+    /// Principal curvatures at the smoothing scale `scale_mm`.
+    pub fn curvature(&mut self, mesh: &Mesh, scale_mm: f64) -> Result<&Curvature, RenderError> {
+        let k = self.curvature_index(mesh, scale_mm)?;
+        Ok(&self.curvature[k].1)
+    }
+
+    fn curvature_index(&mut self, mesh: &Mesh, scale_mm: f64) -> Result<usize, RenderError> {
+        if let Some(k) = self.curvature.iter().position(|(s, _)| *s == scale_mm) {
+            return Ok(k);
+        }
+        let c = principal_curvatures(
+            mesh,
+            &CurvatureParams {
+                scale_mm: Some(scale_mm),
+            },
+        )
+        .map_err(|e| RenderError::Style(e.to_string()))?;
+        self.curvature.push((scale_mm, c));
+        Ok(self.curvature.len() - 1)
+    }
+
+    /// Normals at each of `scales_mm`.
+    pub fn scale_normals(
+        &mut self,
+        mesh: &Mesh,
+        scales_mm: &[f64],
+    ) -> Result<&[Vec<DVec3>], RenderError> {
+        let k = self.scale_normals_index(mesh, scales_mm)?;
+        Ok(&self.scale_normals[k].1)
+    }
+
+    fn scale_normals_index(
+        &mut self,
+        mesh: &Mesh,
+        scales_mm: &[f64],
+    ) -> Result<usize, RenderError> {
+        if let Some(k) = self.scale_normals.iter().position(|(s, _)| s == scales_mm) {
+            return Ok(k);
+        }
+        let n =
+            multiscale_normals(mesh, scales_mm).map_err(|e| RenderError::Style(e.to_string()))?;
+        self.scale_normals.push((scales_mm.to_vec(), n));
+        Ok(self.scale_normals.len() - 1)
+    }
+
+    /// The BVH of the mesh's triangles.
+    pub fn bvh(&mut self, mesh: &Mesh) -> Result<&Bvh, RenderError> {
+        if self.bvh.is_none() {
+            self.bvh = Some(
+                Bvh::build(&mesh.positions, &mesh.triangles)
+                    .map_err(|e| RenderError::Style(e.to_string()))?,
+            );
+        }
+        match &self.bvh {
+            Some(b) => Ok(b),
+            None => Err(RenderError::Style("no BVH".into())),
+        }
+    }
+}
+
+/// Mean edge length of the mesh (mm), each interior edge counted twice.
+fn mean_edge_mm(mesh: &Mesh) -> f64 {
+    let p = &mesh.positions;
+    // fixed chunks summed in order: the same value for any number of threads
+    let parts: Vec<(f64, usize)> = mesh
+        .triangles
+        .par_chunks(4096)
+        .map(|chunk| {
+            let mut acc = (0.0, 0usize);
+            for t in chunk {
+                let [a, b, c] = t.map(|i| p.get(i as usize).copied().unwrap_or(DVec3::ZERO));
+                let s = a.distance(b) + b.distance(c) + c.distance(a);
+                if s.is_finite() {
+                    acc = (acc.0 + s, acc.1 + 3);
+                }
+            }
+            acc
+        })
+        .collect();
+    let (sum, n) = parts
+        .iter()
+        .fold((0.0, 0usize), |x, y| (x.0 + y.0, x.1 + y.1));
+    if n == 0 { 0.0 } else { sum / n as f64 }
+}
+
 /// Per-pixel flags of pixels showing reconstructed surface.
 fn filled_pixels(gbuf: &GBuffer, filled: &[bool]) -> Vec<bool> {
     gbuf.tri
@@ -317,6 +465,15 @@ fn filled_pixels(gbuf: &GBuffer, filled: &[bool]) -> Vec<bool> {
 
 /// Draw `scene` with `params` (see the module documentation of [`crate::render`]).
 pub fn render(scene: &Scene, params: &RenderParams) -> Result<Figure, RenderError> {
+    render_cached(scene, params, &mut RenderCache::new())
+}
+
+/// [`render`] with the view-independent data of the scene taken from (and added to) `cache`.
+pub fn render_cached(
+    scene: &Scene,
+    params: &RenderParams,
+    cache: &mut RenderCache,
+) -> Result<Figure, RenderError> {
     params.validate()?;
     let mesh = &scene.mesh;
     if mesh.triangles.is_empty() {
@@ -332,59 +489,66 @@ pub fn render(scene: &Scene, params: &RenderParams) -> Result<Figure, RenderErro
         .map(|&p| camera.project(p))
         .collect();
     let gbuf = raster::rasterize(&screen, &mesh.triangles, camera.width, camera.height);
-    let normals = vertex_normals(mesh);
     let style_err = |e: &dyn std::fmt::Display| RenderError::Style(e.to_string());
+    let normal_scale = params
+        .normal_scale_mm
+        .unwrap_or_else(|| mean_edge_mm(mesh).max(0.5));
+    resolved.normal_scale_mm = Some(normal_scale);
+    // the view-independent data, computed once per scene
+    let ni = cache.normals_index(mesh, normal_scale)?;
+    let shade_curvature = match (&params.shade, params.style) {
+        (Some(style), st) if st != Style::Occlusion => style.curvature_scale_mm(px),
+        _ => None,
+    };
+    let ci = match shade_curvature {
+        Some(sc) => {
+            resolved.set_curvature_scale_mm(sc);
+            Some(cache.curvature_index(mesh, sc)?)
+        }
+        None => None,
+    };
+    let si = match (&params.shade, params.style) {
+        (Some(style), st) if st != Style::Occlusion => match style.normal_scales_mm() {
+            Some(scales) => Some(cache.scale_normals_index(mesh, &scales)?),
+            None => None,
+        },
+        _ => None,
+    };
+    let di = if params.style == Style::HatchPrincipal {
+        let sd = params.direction_scale_mm.unwrap_or(2.0);
+        resolved.direction_scale_mm = Some(sd);
+        Some(cache.curvature_index(mesh, sd)?)
+    } else {
+        None
+    };
+    if params.style == Style::Occlusion {
+        cache.bvh(mesh)?;
+    }
+    let cache: &RenderCache = cache;
+    let normals = &cache.normals[ni].1;
 
     // the tone of the shaded styles (and the tone the vector styles follow)
-    let mut curvature_cache: Option<(f64, Curvature)> = None;
-    let mut curvature_at = |scale: f64| -> Result<Curvature, RenderError> {
-        if let Some((s, c)) = &curvature_cache
-            && *s == scale
-        {
-            return Ok(c.clone());
-        }
-        let c = principal_curvatures(
-            mesh,
-            &CurvatureParams {
-                scale_mm: Some(scale),
-            },
-        )
-        .map_err(|e| style_err(&e))?;
-        curvature_cache = Some((scale, c.clone()));
-        Ok(c)
-    };
     let mut tone = match (&params.shade, params.style) {
         (_, Style::Occlusion) => {
             let mut occ = params.occlusion.unwrap_or_default();
             occ.light = params.light;
             let occ = occ.resolved(mesh).map_err(|e| style_err(&e))?;
             resolved.occlusion = Some(occ);
-            let bvh = Bvh::build(&mesh.positions, &mesh.triangles).map_err(|e| style_err(&e))?;
-            occlusion::occlusion(&camera, &gbuf, &screen, mesh, &normals, &bvh, &occ)
+            let Some(bvh) = &cache.bvh else {
+                return Err(RenderError::Style("no BVH".into()));
+            };
+            occlusion::occlusion(&camera, &gbuf, &screen, mesh, normals, bvh, &occ)
                 .map_err(|e| style_err(&e))?
         }
         (Some(style), _) => {
-            let curvature = match style.curvature_scale_mm(px) {
-                Some(s) => {
-                    resolved.set_curvature_scale_mm(s);
-                    Some(curvature_at(s)?)
-                }
-                None => None,
-            };
-            let scale_normals = match style {
-                ShadeStyle::Exaggerated(e) => {
-                    Some(shade::exaggerated_normals(mesh, e).map_err(|e| style_err(&e))?)
-                }
-                _ => None,
-            };
             let input = ShadeInput {
                 camera: &camera,
                 gbuf: &gbuf,
                 screen: &screen,
                 mesh,
-                normals: &normals,
-                curvature: curvature.as_ref(),
-                scale_normals: scale_normals.as_deref(),
+                normals,
+                curvature: ci.map(|k| &cache.curvature[k].1),
+                scale_normals: si.map(|k| cache.scale_normals[k].1.as_slice()),
             };
             shade::shade(&input, style, params.light).map_err(|e| style_err(&e))?
         }
@@ -409,10 +573,10 @@ pub fn render(scene: &Scene, params: &RenderParams) -> Result<Figure, RenderErro
 
     let lines =
         line_mask(&gbuf, &camera, &screen, mesh, &params.lines).map_err(|e| style_err(&e))?;
-    let covered: Vec<bool> = gbuf.tri.iter().map(|&t| t != NO_TRIANGLE).collect();
     let mut vector = None;
     let mut outline = Vec::new();
     if params.style.is_vector() {
+        let covered: Vec<bool> = gbuf.tri.par_iter().map(|&t| t != NO_TRIANGLE).collect();
         let drawing = match params.style {
             Style::Stipple => {
                 let sp = params.stipple.unwrap_or_default();
@@ -425,10 +589,10 @@ pub fn render(scene: &Scene, params: &RenderParams) -> Result<Figure, RenderErro
             _ => {
                 let hp = params.hatch.unwrap_or_default();
                 let fp = params.principal.unwrap_or_default();
-                let s = params.direction_scale_mm.unwrap_or(2.0);
-                resolved.direction_scale_mm = Some(s);
-                let c = curvature_at(s)?;
-                hatch::hatch_principal(mesh, &camera, &gbuf, &c, &tone, &fp, &hp)
+                let Some(c) = di.map(|k| &cache.curvature[k].1) else {
+                    return Err(RenderError::Style("no direction field".into()));
+                };
+                hatch::hatch_principal(mesh, &camera, &gbuf, c, &tone, &fp, &hp)
                     .map_err(|e| style_err(&e))?
             }
         };

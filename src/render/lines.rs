@@ -354,7 +354,6 @@ pub fn silhouette_mask(
         return Ok(vec![false; n]);
     }
     let width_px = (params.width_mm * px_per_mm).max(1.0);
-    let background: Vec<bool> = gbuf.tri.par_iter().map(|&t| t == NO_TRIANGLE).collect();
     // d < w + ½ on the integer lattice of squared distances.
     let lim = (width_px + 0.5) * (width_px + 0.5);
     let lim = if lim.fract() == 0.0 {
@@ -362,12 +361,30 @@ pub fn silhouette_mask(
     } else {
         lim.floor()
     };
+    let outline_radius = (lim + 0.5).sqrt();
+    let band_radius = 0.5 * (width_px - 1.0).max(0.0) + 1e-6;
+    if params.interior {
+        check_triangles(screen, triangles)?;
+    }
+    if let (Some(outline), Some(band)) =
+        (DiscLimit::new(outline_radius), DiscLimit::new(band_radius))
+    {
+        return Ok(sparse_silhouette(
+            gbuf,
+            screen,
+            triangles,
+            params.interior.then_some(params.depth_jump_mm as f32),
+            outline,
+            band,
+        ));
+    }
+    let background: Vec<bool> = gbuf.tri.par_iter().map(|&t| t == NO_TRIANGLE).collect();
     let near = within_distance(
         &background,
         gbuf.width as usize,
         gbuf.height as usize,
         true,
-        (lim + 0.5).sqrt(),
+        outline_radius,
     );
     let mut mask: Vec<bool> = near
         .par_iter()
@@ -375,12 +392,286 @@ pub fn silhouette_mask(
         .map(|(&n, &bg)| !bg && n)
         .collect();
     if params.interior {
-        check_triangles(screen, triangles)?;
         let grad = depth_gradients(gbuf, screen, triangles);
         let seeds = contour_seeds(gbuf, &grad, params.depth_jump_mm as f32);
         widen_into(&mut mask, &seeds, gbuf, width_px)?;
     }
     Ok(mask)
+}
+
+/// The disc of [`within_distance`] for one radius as integer offsets: a pixel is within the
+/// radius of a site `(dx, dy)` pixels away exactly when `dx² + dy² ≤ k`.
+#[derive(Debug, Clone, Copy)]
+struct DiscLimit {
+    /// The largest `|dx|` and `|dy|` in the disc.
+    r: usize,
+    /// The largest squared distance in the disc.
+    k: i64,
+}
+
+impl DiscLimit {
+    /// The disc [`within_distance`] tests for `radius`, `None` where the sparse evaluation
+    /// would not reproduce it exactly (a squared radius that rounds up onto the next square in
+    /// `f32`, or radii beyond the exact range of the `f32` squares).
+    fn new(radius: f64) -> Option<DiscLimit> {
+        if !(0.0..2048.0).contains(&radius) {
+            return None;
+        }
+        let lim = (radius * radius) as f32;
+        let r = radius.floor() as i64;
+        let k = (lim as f64).floor() as i64;
+        (k < (r + 1) * (r + 1)).then_some(DiscLimit { r: r as usize, k })
+    }
+
+    /// Half the width of the disc's row `dy` rows from its centre (`None` outside the disc).
+    fn half_width(&self, dy: usize) -> Option<usize> {
+        let rest = self.k - (dy * dy) as i64;
+        if rest < 0 {
+            return None;
+        }
+        let mut hw = (rest as f64).sqrt() as i64;
+        while hw * hw > rest {
+            hw -= 1;
+        }
+        while (hw + 1) * (hw + 1) <= rest {
+            hw += 1;
+        }
+        Some(hw as usize)
+    }
+}
+
+/// Set `row[x − hw ..= x + hw]` (clipped) for every site `x` of `sites` (ascending).
+#[inline]
+fn stamp_row(row: &mut [bool], sites: &[u32], hw: usize) {
+    let w = row.len();
+    let mut next = 0usize;
+    for &x in sites {
+        let x = x as usize;
+        let a = x.saturating_sub(hw).max(next);
+        let b = (x + hw + 1).min(w);
+        if a < b {
+            row[a..b].fill(true);
+            next = b;
+        }
+    }
+}
+
+/// Per row, the ascending columns of its sites.
+type RowSites = Vec<Vec<u32>>;
+
+/// Set `out` (row `y`) where a site of `sites` lies within `disc`.
+#[inline]
+fn stamp_disc(out: &mut [bool], sites: &RowSites, y: usize, disc: DiscLimit) {
+    let h = sites.len();
+    for dy in 0..=disc.r {
+        let Some(hw) = disc.half_width(dy) else {
+            break;
+        };
+        if y >= dy {
+            stamp_row(out, &sites[y - dy], hw);
+        }
+        if dy > 0 && y + dy < h {
+            stamp_row(out, &sites[y + dy], hw);
+        }
+    }
+}
+
+/// [`silhouette_mask`] from sparse sites: the background pixels next to a covered one (the
+/// nearest background pixel of a covered pixel always is one) and the contour seeds, each
+/// widened by stamping its disc into the rows it reaches. The same pixels as the dense
+/// distance transforms.
+fn sparse_silhouette(
+    gbuf: &GBuffer,
+    screen: &[DVec3],
+    triangles: &[[u32; 3]],
+    jump: Option<f32>,
+    outline: DiscLimit,
+    band: DiscLimit,
+) -> Vec<bool> {
+    let (w, h) = (gbuf.width as usize, gbuf.height as usize);
+    let mut mask = vec![false; w * h];
+    if w == 0 || h == 0 {
+        return mask;
+    }
+    let (edge, seeds) = row_sites(gbuf, screen, triangles, jump);
+    let border = outline.half_width(0).unwrap_or(0);
+    let tri = &gbuf.tri;
+    mask.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
+        let trow = &tri[y * w..(y + 1) * w];
+        if y < border || h - y <= border {
+            out.fill(true);
+        } else {
+            let b = border.min(w);
+            out[..b].fill(true);
+            out[w - b..].fill(true);
+        }
+        stamp_disc(out, &edge, y, outline);
+        if jump.is_some() {
+            stamp_disc(out, &seeds, y, band);
+        }
+        for (o, &t) in out.iter_mut().zip(trow) {
+            *o &= t != NO_TRIANGLE;
+        }
+    });
+    mask
+}
+
+/// Rows per task of [`row_sites`].
+const SITE_ROWS: usize = 16;
+
+/// Entries of the triangle gradient cache of [`row_sites`].
+const GRAD_CACHE: usize = 4096;
+
+/// Per row: the background pixels with a covered 4-neighbour, and (with `jump`) the contour
+/// seeds of [`contour_seeds`], both as ascending columns.
+fn row_sites(
+    gbuf: &GBuffer,
+    screen: &[DVec3],
+    triangles: &[[u32; 3]],
+    jump: Option<f32>,
+) -> (RowSites, RowSites) {
+    let (w, h) = (gbuf.width as usize, gbuf.height as usize);
+    let tri = &gbuf.tri;
+    let depth = &gbuf.depth;
+    let chunks: Vec<(RowSites, RowSites)> = (0..h.div_ceil(SITE_ROWS))
+        .into_par_iter()
+        .map(|c| {
+            let (y0, y1) = (c * SITE_ROWS, ((c + 1) * SITE_ROWS).min(h));
+            // the depth gradients of rows y0 − 1 ..= y1 (clipped), x and y apart
+            let (g0, g1) = (y0.saturating_sub(1), (y1 + 1).min(h));
+            let glen = if jump.is_some() { (g1 - g0) * w } else { 0 };
+            let (mut gxs, mut gys) = (vec![0.0f32; glen], vec![0.0f32; glen]);
+            if jump.is_some() {
+                // a direct-mapped cache of triangle gradients: neighbouring rows show
+                // mostly the same triangles
+                let mut cache = vec![(NO_TRIANGLE, [0.0f32; 2]); GRAD_CACHE];
+                for k in 0..g1 - g0 {
+                    let y = g0 + k;
+                    let trow = &tri[y * w..(y + 1) * w];
+                    let (ox, oy) = (&mut gxs[k * w..(k + 1) * w], &mut gys[k * w..(k + 1) * w]);
+                    for ((gx, gy), &t) in ox.iter_mut().zip(oy.iter_mut()).zip(trow) {
+                        if t == NO_TRIANGLE {
+                            continue;
+                        }
+                        let slot = &mut cache[t as usize % GRAD_CACHE];
+                        if slot.0 != t {
+                            let g = triangles
+                                .get(t as usize)
+                                .map_or([0.0; 2], |tri| plane_gradient(screen, tri));
+                            *slot = (t, g);
+                        }
+                        [*gx, *gy] = slot.1;
+                    }
+                }
+            }
+            let mut edge = Vec::with_capacity(y1 - y0);
+            let mut seeds = Vec::with_capacity(y1 - y0);
+            let mut hit = vec![false; if jump.is_some() { w } else { 0 }];
+            for y in y0..y1 {
+                let row = &tri[y * w..(y + 1) * w];
+                let up = (y > 0).then(|| &tri[(y - 1) * w..y * w]);
+                let down = (y + 1 < h).then(|| &tri[(y + 1) * w..(y + 2) * w]);
+                let mut e = Vec::new();
+                for x in 0..w {
+                    if row[x] != NO_TRIANGLE {
+                        continue;
+                    }
+                    let covered = |t: u32| t != NO_TRIANGLE;
+                    if (x > 0 && covered(row[x - 1]))
+                        || (x + 1 < w && covered(row[x + 1]))
+                        || up.is_some_and(|r| covered(r[x]))
+                        || down.is_some_and(|r| covered(r[x]))
+                    {
+                        e.push(x as u32);
+                    }
+                }
+                edge.push(e);
+                let mut s = Vec::new();
+                if let Some(jump) = jump {
+                    hit.fill(false);
+                    let grow = |yy: usize| {
+                        let k = (yy - g0) * w;
+                        (&gxs[k..k + w], &gys[k..k + w])
+                    };
+                    let zrow = &depth[y * w..(y + 1) * w];
+                    let (gxp, gyp) = grow(y);
+                    for dy in -1i64..=1 {
+                        let qy = y as i64 + dy;
+                        if qy < 0 || qy >= h as i64 {
+                            continue;
+                        }
+                        let qy = qy as usize;
+                        let qrow = &tri[qy * w..(qy + 1) * w];
+                        let qz = &depth[qy * w..(qy + 1) * w];
+                        let (qgx, qgy) = grow(qy);
+                        for dx in -1i64..=1 {
+                            if dx == 0 && dy == 0 {
+                                continue;
+                            }
+                            // p = x over xa..xb, q = x + dx
+                            let (xa, xb) = ((-dx).max(0) as usize, (w as i64 - dx.max(0)) as usize);
+                            if xa >= xb {
+                                continue;
+                            }
+                            let (qa, qb) = ((xa as i64 + dx) as usize, (xb as i64 + dx) as usize);
+                            let (fx, fy) = (dx as f32, dy as f32);
+                            let p_side = row[xa..xb]
+                                .iter()
+                                .zip(&zrow[xa..xb])
+                                .zip(gxp[xa..xb].iter().zip(&gyp[xa..xb]));
+                            let q_side = qrow[qa..qb]
+                                .iter()
+                                .zip(&qz[qa..qb])
+                                .zip(qgx[qa..qb].iter().zip(&qgy[qa..qb]));
+                            for ((o, ((&tp, &zp), (&gx, &gy))), ((&tq, &zq), (&qgx, &qgy))) in
+                                hit[xa..xb].iter_mut().zip(p_side).zip(q_side)
+                            {
+                                // Background is the silhouette's; the same triangle is the
+                                // same plane.
+                                let valid = tp != NO_TRIANGLE && tq != NO_TRIANGLE && tq != tp;
+                                let q_behind = zq - (zp + gx * fx + gy * fy) > jump;
+                                let p_before = (zq - qgx * fx - qgy * fy) - zp > jump;
+                                *o |= valid & q_behind & p_before;
+                            }
+                        }
+                    }
+                    s.extend(
+                        hit.iter()
+                            .enumerate()
+                            .filter(|&(_, &h)| h)
+                            .map(|(x, _)| x as u32),
+                    );
+                }
+                seeds.push(s);
+            }
+            (edge, seeds)
+        })
+        .collect();
+    let mut edge = Vec::with_capacity(h);
+    let mut seeds = Vec::with_capacity(h);
+    for (e, s) in chunks {
+        edge.extend(e);
+        seeds.extend(s);
+    }
+    (edge, seeds)
+}
+
+/// The depth gradients of one row of triangles (see [`depth_gradients`]).
+#[inline]
+fn gradient_row(trow: &[u32], screen: &[DVec3], triangles: &[[u32; 3]], out: &mut [[f32; 2]]) {
+    let mut last = (NO_TRIANGLE, [0.0f32; 2]);
+    for (o, &t) in out.iter_mut().zip(trow) {
+        if t == NO_TRIANGLE {
+            continue;
+        }
+        if t != last.0 {
+            let g = triangles
+                .get(t as usize)
+                .map_or([0.0; 2], |tri| plane_gradient(screen, tri));
+            last = (t, g);
+        }
+        *o = last.1;
+    }
 }
 
 /// The crease edges of `mesh` (view-independent: compute once per mesh and parameters),
@@ -729,21 +1020,7 @@ fn depth_gradients(gbuf: &GBuffer, screen: &[DVec3], triangles: &[[u32; 3]]) -> 
     }
     grad.par_chunks_mut(w)
         .zip(gbuf.tri.par_chunks(w))
-        .for_each(|(out, trow)| {
-            let mut last = (NO_TRIANGLE, [0.0f32; 2]);
-            for (o, &t) in out.iter_mut().zip(trow) {
-                if t == NO_TRIANGLE {
-                    continue;
-                }
-                if t != last.0 {
-                    let g = triangles
-                        .get(t as usize)
-                        .map_or([0.0; 2], |tri| plane_gradient(screen, tri));
-                    last = (t, g);
-                }
-                *o = last.1;
-            }
-        });
+        .for_each(|(out, trow)| gradient_row(trow, screen, triangles, out));
     grad
 }
 
@@ -820,6 +1097,35 @@ fn widen_into(
         return Ok(());
     }
     let r = 0.5 * (width_px - 1.0).max(0.0);
+    let w = gbuf.width as usize;
+    if let Some(disc) = DiscLimit::new(r + 1e-6)
+        && w > 0
+    {
+        let sites: RowSites = seeds
+            .par_chunks(w)
+            .map(|row| {
+                row.iter()
+                    .enumerate()
+                    .filter(|&(_, &s)| s)
+                    .map(|(x, _)| x as u32)
+                    .collect()
+            })
+            .collect();
+        mask.par_chunks_mut(w)
+            .zip(gbuf.tri.par_chunks(w))
+            .enumerate()
+            .for_each_init(Vec::new, |near, (y, (m, trow))| {
+                near.clear();
+                near.resize(w, false);
+                stamp_disc(near, &sites, y, disc);
+                for ((m, &n), &t) in m.iter_mut().zip(near.iter()).zip(trow) {
+                    if t != NO_TRIANGLE && n {
+                        *m = true;
+                    }
+                }
+            });
+        return Ok(());
+    }
     let near = within_distance(
         seeds,
         gbuf.width as usize,

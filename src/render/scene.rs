@@ -130,16 +130,29 @@ impl Scene {
         }
     }
 
-    /// A find in the frame its analysis gives: the vessel frame for vessels and sherds, the
-    /// scan's coordinates with `up` for anything else.
+    /// A find in the frame its analysis gives: the vessel frame for vessels and sherds (a
+    /// sherd turned about the axis so that the middle of its arc faces the `front` viewer:
+    /// the exterior view), the scan's coordinates with `up` for anything else.
     pub fn from_analysis(mesh: &Mesh, filled: Vec<bool>, analysis: &Analysis, up: UpAxis) -> Scene {
         let o = &analysis.orientation;
         let vessel = analysis.shape != Shape::NotAVessel;
-        let frame = Frame {
+        let mut frame = Frame {
             origin: DVec3::from_array(o.base_point_mm),
             axis: DVec3::from_array(o.axis_direction),
             x: DVec3::from_array(o.frame_x),
         };
+        // a sherd is drawn from the outside, the middle of its arc facing the front viewer
+        // (at −y, angle −90°): the frame is turned about the axis by (middle + 90°)
+        if analysis.shape == Shape::Sherd
+            && let Some(p) = &analysis.profile
+            && !p.complete
+        {
+            let mid = 0.5 * (p.angular_range_deg[0] + p.angular_range_deg[1]);
+            let phi = (mid + 90.0).to_radians();
+            if phi.is_finite() {
+                frame.x = (frame.x * phi.cos() + frame.y() * phi.sin()).normalize_or_zero();
+            }
+        }
         let ok = frame.origin.is_finite()
             && (frame.axis.length() - 1.0).abs() < 1e-6
             && (frame.x.length() - 1.0).abs() < 1e-6
@@ -152,7 +165,7 @@ impl Scene {
                 ObjectFrame::Vessel {
                     origin_mm: o.base_point_mm,
                     axis: o.axis_direction,
-                    x: o.frame_x,
+                    x: frame.x.to_array(),
                 },
             )
         } else {

@@ -833,53 +833,87 @@ where
     let tris = &input.mesh.triangles;
     let g = input.gbuf;
     let w = g.width as usize;
-    let mut img = ToneImage::empty(g.width, g.height);
     if w == 0 {
-        return Ok(img);
+        return Ok(ToneImage::empty(g.width, g.height));
     }
+    // Every pixel is written below (background NaN), rows in parallel: a zeroed allocation
+    // is mapped lazily, so no serial fill first.
+    let mut img = ToneImage {
+        width: g.width,
+        height: g.height,
+        tone: vec![0.0f32; w * g.height as usize],
+    };
     img.tone
         .par_chunks_mut(w)
         .zip(g.tri.par_chunks(w))
         .enumerate()
         .for_each(|(y, (row, trow))| {
             let py = y as f32 + 0.5;
+            // neighbouring pixels mostly show the same triangle: its corners are set up once
+            let mut last: Option<(u32, Corners)> = None;
             for (x, (out, &t)) in row.iter_mut().zip(trow).enumerate() {
+                *out = f32::NAN;
                 if t == NO_TRIANGLE {
                     continue;
                 }
-                let Some(tri) = tris.get(t as usize) else {
-                    continue;
+                let c = match last {
+                    Some((lt, c)) if lt == t => c,
+                    _ => {
+                        let Some(tri) = tris.get(t as usize) else {
+                            continue;
+                        };
+                        let c = Corners::new(&verts, tri);
+                        last = Some((t, c));
+                        c
+                    }
                 };
-                let (n, s) = sample(&verts, tri, x as f32 + 0.5, py);
+                let (n, s) = c.sample(x as f32 + 0.5, py);
                 *out = f(n, s);
             }
         });
     Ok(img)
 }
 
-/// The interpolated normal and scalar of triangle `tri` at the screen point `(px, py)`, with
-/// the two-sided flip (see the module documentation).
-#[inline]
-fn sample(verts: &[Vert], tri: &[u32; 3], px: f32, py: f32) -> (Vec3, f32) {
-    let a = verts[tri[0] as usize];
-    let b = verts[tri[1] as usize];
-    let c = verts[tri[2] as usize];
-    let area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
-    let (wa, wb, wc) = if area != 0.0 && area.is_finite() {
-        let wa = ((c.x - b.x) * (py - b.y) - (c.y - b.y) * (px - b.x)) / area;
-        let wb = ((a.x - c.x) * (py - c.y) - (a.y - c.y) * (px - c.x)) / area;
-        (wa, wb, 1.0 - wa - wb)
-    } else {
-        (1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0)
-    };
-    let n = (a.n * wa + b.n * wb + c.n * wc).normalize_or(Vec3::Z);
-    let s = a.s * wa + b.s * wb + c.s * wc;
-    // Screen y points down: a front-facing (counter-clockwise seen by the viewer) triangle
-    // has a negative signed area here.
-    if n.z < 0.0 && area > 0.0 {
-        (-n, 1.0 - s)
-    } else {
-        (n, s)
+/// The corners of one triangle and its signed screen area, for [`Corners::sample`].
+#[derive(Debug, Clone, Copy)]
+struct Corners {
+    a: Vert,
+    b: Vert,
+    c: Vert,
+    area: f32,
+}
+
+impl Corners {
+    #[inline]
+    fn new(verts: &[Vert], tri: &[u32; 3]) -> Corners {
+        let a = verts[tri[0] as usize];
+        let b = verts[tri[1] as usize];
+        let c = verts[tri[2] as usize];
+        let area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+        Corners { a, b, c, area }
+    }
+
+    /// The interpolated normal and scalar at the screen point `(px, py)`, with the two-sided
+    /// flip (see the module documentation).
+    #[inline]
+    fn sample(&self, px: f32, py: f32) -> (Vec3, f32) {
+        let Corners { a, b, c, area } = *self;
+        let (wa, wb, wc) = if area != 0.0 && area.is_finite() {
+            let wa = ((c.x - b.x) * (py - b.y) - (c.y - b.y) * (px - b.x)) / area;
+            let wb = ((a.x - c.x) * (py - c.y) - (a.y - c.y) * (px - c.x)) / area;
+            (wa, wb, 1.0 - wa - wb)
+        } else {
+            (1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0)
+        };
+        let n = (a.n * wa + b.n * wb + c.n * wc).normalize_or(Vec3::Z);
+        let s = a.s * wa + b.s * wb + c.s * wc;
+        // Screen y points down: a front-facing (counter-clockwise seen by the viewer) triangle
+        // has a negative signed area here.
+        if n.z < 0.0 && area > 0.0 {
+            (-n, 1.0 - s)
+        } else {
+            (n, s)
+        }
     }
 }
 

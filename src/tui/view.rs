@@ -603,11 +603,27 @@ pub fn detail_lines(d: &FindDetail, w: u16, theme: Theme) -> Vec<Line<'static>> 
         lines.push(Line::default());
         lines.push(heading(theme, w, &format!("Figures ({})", d.figures.len())));
         for f in &d.figures {
-            let what = match &f.style {
-                Some(s) => format!("{} {s}", f.kind),
-                None => f.kind.clone(),
-            };
-            lines.push(field(theme, w, &what, vec![(f.file.clone(), theme.dim())]));
+            let what = f.style.clone().unwrap_or_else(|| f.kind.clone());
+            let view = f.parameters["parameters"]["view"]
+                .as_str()
+                .map(str::to_string)
+                .unwrap_or_default();
+            let scale = f
+                .px_per_mm
+                .map(|p| format!("{p:.2} px/mm"))
+                .unwrap_or_default();
+            let name = f.file.rsplit('/').next().unwrap_or(&f.file).to_string();
+            let head = [view, scale]
+                .into_iter()
+                .filter(|s| !s.is_empty())
+                .collect::<Vec<_>>()
+                .join(", ");
+            lines.push(field(
+                theme,
+                w,
+                &what,
+                vec![(format!("{head}  "), theme.normal()), (name, theme.dim())],
+            ));
         }
     }
     lines
