@@ -2,39 +2,13 @@
 //! and the shipped sample archive.
 
 mod common;
-use common::shared_data;
+use common::{ok_json, run, shared_data, sherd};
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use glam::DVec3;
 use serde_json::Value;
 use sherd::mesh::Mesh;
-
-fn sherd() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_sherd"));
-    c.env_remove("SHERD_ARCHIVE");
-    c
-}
-
-fn run(args: &[&str], cwd: &Path) -> Output {
-    sherd().args(args).current_dir(cwd).output().unwrap()
-}
-
-fn ok_json(args: &[&str], cwd: &Path) -> Value {
-    let out = run(args, cwd);
-    assert!(
-        out.status.success(),
-        "sherd {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!(
-            "sherd {args:?}: stdout is not one JSON document ({e}): {}",
-            String::from_utf8_lossy(&out.stdout)
-        )
-    })
-}
 
 /// A closed cylinder-like prism (n sides, radius r, height h) in the given unit scale.
 fn prism(n: u32, r: f64, h: f64) -> Mesh {

@@ -3,36 +3,18 @@
 //! every style on the sample vessels and the real scans.
 
 mod common;
-use common::shared_data;
+use common::{ok_json, run, shared_data, sherd};
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use serde_json::Value;
 
-fn sherd() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_sherd"));
-    c.env_remove("SHERD_ARCHIVE");
-    c
-}
-
-fn run(args: &[&str], cwd: &Path) -> Output {
-    sherd().args(args).current_dir(cwd).output().unwrap()
-}
-
-fn ok_json(args: &[&str], cwd: &Path) -> Value {
-    let out = run(args, cwd);
-    assert!(
-        out.status.success(),
-        "sherd {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!(
-            "sherd {args:?}: stdout is not JSON ({e}): {}",
-            String::from_utf8_lossy(&out.stdout)
-        )
-    })
+/// `sherd render SCAN --units mm EXTRA... -o OUT --json` in `cwd`.
+fn render_file(scan: &Path, extra: &[&str], out: &Path, cwd: &Path) -> Value {
+    let mut args = vec!["render", scan.to_str().unwrap(), "--units", "mm"];
+    args.extend_from_slice(extra);
+    args.extend(["-o", out.to_str().unwrap(), "--json"]);
+    ok_json(&args, cwd)
 }
 
 fn repo() -> PathBuf {
@@ -170,12 +152,9 @@ fn print_scale_and_vector_output() {
     let scan = repo().join("sample-archive/source/KBS-G14-1.ply");
     let dir = tempfile::tempdir().unwrap();
     let png_out = dir.path().join("half.png");
-    let v = ok_json(
+    let v = render_file(
+        &scan,
         &[
-            "render",
-            scan.to_str().unwrap(),
-            "--units",
-            "mm",
             "--style",
             "cartoon",
             "--scale",
@@ -184,10 +163,8 @@ fn print_scale_and_vector_output() {
             "150",
             "--background",
             "transparent",
-            "-o",
-            png_out.to_str().unwrap(),
-            "--json",
         ],
+        &png_out,
         dir.path(),
     );
     let ppm = v["px_per_mm"].as_f64().unwrap();
@@ -197,20 +174,10 @@ fn print_scale_and_vector_output() {
     assert_eq!(color, png::ColorType::GrayscaleAlpha);
 
     let svg_out = dir.path().join("stipple.svg");
-    let v = ok_json(
-        &[
-            "render",
-            scan.to_str().unwrap(),
-            "--units",
-            "mm",
-            "--style",
-            "stipple",
-            "--px-per-mm",
-            "3",
-            "-o",
-            svg_out.to_str().unwrap(),
-            "--json",
-        ],
+    let v = render_file(
+        &scan,
+        &["--style", "stipple", "--px-per-mm", "3"],
+        &svg_out,
         dir.path(),
     );
     let svg = std::fs::read_to_string(&svg_out).unwrap();
@@ -227,21 +194,10 @@ fn print_scale_and_vector_output() {
     assert!(svg.contains("sherd.render/1"), "provenance in the file");
 
     let bilevel = dir.path().join("bw.png");
-    ok_json(
-        &[
-            "render",
-            scan.to_str().unwrap(),
-            "--units",
-            "mm",
-            "--style",
-            "hatch",
-            "--px-per-mm",
-            "3",
-            "--bilevel",
-            "-o",
-            bilevel.to_str().unwrap(),
-            "--json",
-        ],
+    render_file(
+        &scan,
+        &["--style", "hatch", "--px-per-mm", "3", "--bilevel"],
+        &bilevel,
         dir.path(),
     );
     let r = png::Decoder::new(std::io::BufReader::new(
@@ -331,20 +287,10 @@ fn every_style_draws_the_sample_vessel() {
     let mut sizes = Vec::new();
     for style in sherd::render::figure::STYLES {
         let out = dir.path().join(format!("{}.png", style.name()));
-        let v = ok_json(
-            &[
-                "render",
-                scan.to_str().unwrap(),
-                "--units",
-                "mm",
-                "--style",
-                style.name(),
-                "--px-per-mm",
-                "2",
-                "-o",
-                out.to_str().unwrap(),
-                "--json",
-            ],
+        let v = render_file(
+            &scan,
+            &["--style", style.name(), "--px-per-mm", "2"],
+            &out,
             dir.path(),
         );
         let (grey, w, h, _, _) = read_png(&out);

@@ -29,3 +29,31 @@ pub fn load(path: &Path, units: sherd::mesh::Units) -> sherd::mesh::Mesh {
         .unwrap_or_else(|e| panic!("{e}"))
         .mesh
 }
+
+/// The `sherd` binary, with no archive taken from the environment.
+pub fn sherd() -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_sherd"));
+    c.env_remove("SHERD_ARCHIVE");
+    c
+}
+
+/// Run `sherd ARGS` in `cwd`.
+pub fn run(args: &[&str], cwd: &Path) -> std::process::Output {
+    sherd().args(args).current_dir(cwd).output().unwrap()
+}
+
+/// Run `sherd ARGS` in `cwd`, require success and one JSON document on stdout.
+pub fn ok_json(args: &[&str], cwd: &Path) -> serde_json::Value {
+    let out = run(args, cwd);
+    assert!(
+        out.status.success(),
+        "sherd {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "sherd {args:?}: stdout is not one JSON document ({e}): {}",
+            String::from_utf8_lossy(&out.stdout)
+        )
+    })
+}
