@@ -8,6 +8,8 @@
 //! - [`import`]: copying originals into an archive and recording finds and scans.
 //! - [`vessel`]: the vessel frame (axis, base), sections, profiles and measurements.
 //! - [`render`]: true-to-scale figures: camera, rasterizer, styles, lines, image files.
+//! - [`plate`]: publication drawings and plates: vessel drawings, sections, page layout, text,
+//!   PNG/SVG/PDF pages.
 //! - [`pipeline`]: one find end to end (measure), results stored with their provenance.
 //! - [`tui`]: the terminal user interface.
 
@@ -15,6 +17,7 @@ pub mod catalogue;
 pub mod import;
 pub mod mesh;
 pub mod pipeline;
+pub mod plate;
 pub mod render;
 pub mod synth;
 pub mod tui;

@@ -19,6 +19,7 @@ pub mod output;
 pub mod raster;
 pub mod scene;
 pub mod shade;
+pub mod unroll;
 
 use glam::DVec3;
 

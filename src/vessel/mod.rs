@@ -7,9 +7,11 @@
 pub mod analyze;
 pub mod axis;
 pub mod base;
+pub mod complete;
 pub mod frame;
 pub mod measure;
 pub mod profile;
+pub mod reconstruct;
 pub mod section;
 
 pub use analyze::{Analysis, AnalysisParams, analyze};
