@@ -259,3 +259,19 @@ impl Item {
         }
     }
 }
+
+/// Errors of the plate module.
+#[derive(Debug, thiserror::Error)]
+pub enum PlateError {
+    #[error("the bundled font cannot be read: {0}")]
+    Font(String),
+    #[error("the page cannot be drawn: {0}")]
+    Page(String),
+    #[error("encoding the {format} file failed: {reason}")]
+    Encode {
+        format: &'static str,
+        reason: String,
+    },
+    #[error("{what}: {reason}")]
+    Geometry { what: String, reason: String },
+}
