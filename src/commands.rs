@@ -68,19 +68,23 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             out,
         } => curvature(&file, scale_mm, units.as_deref(), &output, out.json),
         Command::Render(args) => render(&archive_dir, &args),
+        Command::Plate(args) => crate::publish_cmd::plate(&archive_dir, &args),
+        Command::Section(args) => crate::publish_cmd::section(&archive_dir, &args),
+        Command::Unroll(args) => crate::publish_cmd::unroll(&archive_dir, &args),
+        Command::Profile(args) => crate::publish_cmd::profile(&archive_dir, &args),
         Command::Open { dir } => open(dir.as_deref().unwrap_or(&archive_dir)),
         Command::Synth { dir, out } => synth(&dir, out.json),
     }
 }
 
-fn parse_units(units: Option<&str>) -> Result<Option<Units>> {
+pub(crate) fn parse_units(units: Option<&str>) -> Result<Option<Units>> {
     units
         .map(|u| u.parse::<Units>().map_err(anyhow::Error::msg))
         .transpose()
         .context("--units")
 }
 
-fn print_json(v: &Value) -> Result<()> {
+pub(crate) fn print_json(v: &Value) -> Result<()> {
     println!("{}", serde_json::to_string_pretty(v)?);
     Ok(())
 }
@@ -103,7 +107,7 @@ fn init(dir: &Path, json: bool) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn open_archive(dir: &Path) -> Result<Archive> {
+pub(crate) fn open_archive(dir: &Path) -> Result<Archive> {
     Ok(Archive::open(dir)?)
 }
 
@@ -904,7 +908,7 @@ fn synth(dir: &Path, json: bool) -> Result<ExitCode> {
 
 /// Refuse an output file that would overwrite the input or land among an archive's
 /// originals (`scans/` next to a catalogue): originals are never modified.
-fn guard_output(input: &Path, output: &Path) -> Result<()> {
+pub(crate) fn guard_output(input: &Path, output: &Path) -> Result<()> {
     let out_dir = match output.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -1087,7 +1091,7 @@ fn curvature(
     Ok(ExitCode::SUCCESS)
 }
 
-fn render_params(args: &RenderArgs) -> Result<RenderParams> {
+pub(crate) fn render_params(args: &RenderArgs) -> Result<RenderParams> {
     use sherd::render::camera::{Scale, View};
     use sherd::render::output::Background;
     let style = Style::parse(&args.style).with_context(|| {

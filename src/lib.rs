@@ -11,6 +11,8 @@
 //! - [`plate`]: publication drawings and plates: vessel drawings, sections, page layout, text,
 //!   PNG/SVG/PDF pages.
 //! - [`pipeline`]: one find end to end (measure), results stored with their provenance.
+//! - [`publish`]: plates, drawings, sections, unrollings and completed profiles of finds and
+//!   files, stored under `figures/` with their provenance.
 //! - [`tui`]: the terminal user interface.
 
 pub mod catalogue;
@@ -18,6 +20,7 @@ pub mod import;
 pub mod mesh;
 pub mod pipeline;
 pub mod plate;
+pub mod publish;
 pub mod render;
 pub mod synth;
 pub mod tui;

@@ -1,6 +1,7 @@
 //! The `sherd` command line: parse and dispatch, nothing else.
 
 mod commands;
+mod publish_cmd;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -145,6 +146,28 @@ pub enum Command {
     /// catalogue with its parameters, hash and scale (and copied to -o if given); for a file,
     /// -o is required. The threads follow RAYON_NUM_THREADS; the output is the same for any.
     Render(RenderArgs),
+    /// Lay out a find's plate: the vessel drawing (section left, exterior right, axis, rim
+    /// and base lines), the top view (or a sherd's exterior view), the unrolling when the
+    /// find is decorated, the measurement table and the scale bar, on one A4 page at 1:1 or
+    /// 1:2 (coarser for large finds), the scale stated on the plate.
+    ///
+    /// For a find of the archive the plate is written under figures/ and recorded in the
+    /// catalogue (and copied to -o if given); for a scan file, -o is required. --all makes
+    /// catalogue plates of every find (or the finds given), --per-page N to a page, written
+    /// to -o (several pages: OUT-1.png, OUT-2.png, ...; one PDF holds all pages).
+    Plate(PlateArgs),
+    /// Cross sections of a find through a plane and parallel planes, drawn true to scale with
+    /// the cut filled (for any find; the plane in the scan's coordinates, mm).
+    Section(SectionArgs),
+    /// Unroll (develop) a vessel's exterior onto a cylinder, a cone, or piecewise cones
+    /// (auto), shaded in the composite style, true to scale along the reference circle; the
+    /// distortion (area and angle) is reported.
+    Unroll(UnrollArgs),
+    /// A find's profile, with the inner wall completed where it was not scanned: the offset
+    /// of the outer wall by a thickness estimated from the scanned part, given
+    /// (--thickness-mm), or interpolated from caliper readings (--caliper Z:T,...; stored
+    /// with the find, editable by giving them again, --clear-calipers removes them).
+    Profile(ProfileArgs),
     /// Check every imported original against its recorded sha256.
     Verify {
         #[command(flatten)]
@@ -224,6 +247,165 @@ pub struct RenderArgs {
     /// Output file (.png or .svg).
     #[arg(short = 'o', long = "output", value_name = "OUT")]
     pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub out: Output,
+}
+
+/// Print scale and resolution options of the page commands.
+#[derive(Debug, Args, Clone)]
+pub struct PageScaleArgs {
+    /// Print scale 1:N (default: the finest of 1:1, 1:2, ... that fits).
+    #[arg(long, value_name = "1:N")]
+    pub scale: Option<String>,
+    /// Raster resolution of PNG pages in dots per inch (default 304.8: 12 px per mm).
+    #[arg(long, value_name = "D", conflicts_with = "px_per_mm")]
+    pub dpi: Option<f64>,
+    /// Raster resolution of PNG pages in pixels per paper millimetre (default 12).
+    #[arg(long, value_name = "P")]
+    pub px_per_mm: Option<f64>,
+}
+
+/// Options of `sherd plate`.
+#[derive(Debug, Args, Clone)]
+pub struct PlateArgs {
+    /// A scan file, or the id or inventory number of a find (several with --all).
+    pub targets: Vec<String>,
+    /// Catalogue plates of every find of the archive (or of the finds given).
+    #[arg(long)]
+    pub all: bool,
+    /// Finds per catalogue plate (with --all).
+    #[arg(long, default_value_t = 4, value_name = "N")]
+    pub per_page: usize,
+    /// A sherd: draw the whole vessel revolved from its profile, the reconstructed part
+    /// brighter.
+    #[arg(long)]
+    pub reconstruct: bool,
+    /// The style of the exterior half and the views.
+    #[arg(long, default_value = "composite")]
+    pub style: String,
+    /// Leave out the top view.
+    #[arg(long)]
+    pub no_top_view: bool,
+    /// Only the vessel drawing (section, exterior, axis, rim and base lines) with its
+    /// inventory number and scale bar, on a page of its own size.
+    #[arg(long, conflicts_with = "all")]
+    pub drawing_only: bool,
+    /// The unrolling: auto (when decorated), always, never.
+    #[arg(long, default_value = "auto", value_name = "WHEN")]
+    pub unroll: String,
+    /// Complete the inner wall by this constant thickness (mm) where it was not scanned.
+    #[arg(long, value_name = "MM")]
+    pub thickness_mm: Option<f64>,
+    #[command(flatten)]
+    pub scale: PageScaleArgs,
+    /// Unit of a scan file's coordinates (mm, cm, m); guessed when absent.
+    #[arg(long, value_name = "UNIT")]
+    pub units: Option<String>,
+    /// For finds that are not vessels: the scan axis that is up.
+    #[arg(long, value_name = "AXIS")]
+    pub up: Option<String>,
+    /// Output file (.png, .svg or .pdf).
+    #[arg(short = 'o', long = "output", value_name = "OUT")]
+    pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub out: Output,
+}
+
+/// Options of `sherd section`.
+#[derive(Debug, Args, Clone)]
+pub struct SectionArgs {
+    /// A scan file, or the id or inventory number of a find.
+    pub target: String,
+    /// The plane: a point and a normal, X,Y,Z,NX,NY,NZ (scan coordinates, mm).
+    #[arg(long, value_name = "X,Y,Z,NX,NY,NZ", allow_hyphen_values = true)]
+    pub plane: String,
+    /// Number of parallel planes.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub count: usize,
+    /// Distance between the parallel planes (mm).
+    #[arg(long, default_value_t = 10.0, value_name = "MM")]
+    pub step_mm: f64,
+    #[command(flatten)]
+    pub scale: PageScaleArgs,
+    /// Unit of a scan file's coordinates (mm, cm, m); guessed when absent.
+    #[arg(long, value_name = "UNIT")]
+    pub units: Option<String>,
+    /// The scan axis that is up in the drawing (x, y, z, -x, -y, -z).
+    #[arg(long, value_name = "AXIS")]
+    pub up: Option<String>,
+    /// Output file (.png, .svg or .pdf).
+    #[arg(short = 'o', long = "output", value_name = "OUT")]
+    pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub out: Output,
+}
+
+/// Options of `sherd unroll`.
+#[derive(Debug, Args, Clone)]
+pub struct UnrollArgs {
+    /// A scan file, or the id or inventory number of a find.
+    pub target: String,
+    /// cylinder, cone or auto (piecewise cones where the wall curves).
+    #[arg(long, default_value = "auto")]
+    pub kind: String,
+    /// Height band Z0:Z1 (mm above the base) to unroll; default the whole outer wall.
+    #[arg(long, value_name = "Z0:Z1")]
+    pub band: Option<String>,
+    /// Reference radius of the cylinder (mm; default the mean radius over the band).
+    #[arg(long, value_name = "MM")]
+    pub radius_mm: Option<f64>,
+    /// A given cone APEX_Z:HALF_ANGLE (mm above the base, degrees) instead of a fitted one.
+    #[arg(long, value_name = "Z:DEG", allow_hyphen_values = true)]
+    pub cone: Option<String>,
+    /// The cut meridian in degrees (default 90: at the back, away from the front view).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub seam_deg: Option<f64>,
+    /// Print scale 1:N (with --dpi); default 1:1.
+    #[arg(long, value_name = "1:N", conflicts_with = "px_per_mm")]
+    pub scale: Option<String>,
+    /// Print resolution for --scale, dots per inch.
+    #[arg(long, default_value_t = 600.0, value_name = "D")]
+    pub dpi: f64,
+    /// Pixels per millimetre of the object instead of a print scale.
+    #[arg(long, value_name = "P")]
+    pub px_per_mm: Option<f64>,
+    /// The shading style of the developed surface.
+    #[arg(long, default_value = "composite")]
+    pub style: String,
+    /// white or transparent.
+    #[arg(long, default_value = "white")]
+    pub background: String,
+    /// Also write the distortion map (angle distortion, white = none) as PNG.
+    #[arg(long, value_name = "MAP.png")]
+    pub distortion_map: Option<PathBuf>,
+    /// Unit of a scan file's coordinates (mm, cm, m); guessed when absent.
+    #[arg(long, value_name = "UNIT")]
+    pub units: Option<String>,
+    /// Output file (.png or .svg).
+    #[arg(short = 'o', long = "output", value_name = "OUT")]
+    pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub out: Output,
+}
+
+/// Options of `sherd profile`.
+#[derive(Debug, Args, Clone)]
+pub struct ProfileArgs {
+    /// A scan file, or the id or inventory number of a find.
+    pub target: String,
+    /// Caliper readings of the wall thickness, Z:T,Z:T,... (height above the base and
+    /// thickness, mm); stored with a find, replacing its earlier readings.
+    #[arg(long, value_name = "Z:T,...")]
+    pub caliper: Option<String>,
+    /// Remove the find's stored caliper readings.
+    #[arg(long, conflicts_with = "caliper")]
+    pub clear_calipers: bool,
+    /// A constant wall thickness (mm) for the completion (not stored).
+    #[arg(long, value_name = "MM")]
+    pub thickness_mm: Option<f64>,
+    /// Unit of a scan file's coordinates (mm, cm, m); guessed when absent.
+    #[arg(long, value_name = "UNIT")]
+    pub units: Option<String>,
     #[command(flatten)]
     pub out: Output,
 }

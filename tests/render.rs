@@ -3,7 +3,7 @@
 //! every style on the sample vessels and the real scans.
 
 mod common;
-use common::{ok_json, run, shared_data, sherd};
+use common::{ok_json, read_png, repo, run, sample_archive, shared_data, sherd};
 
 use std::path::{Path, PathBuf};
 
@@ -15,35 +15,6 @@ fn render_file(scan: &Path, extra: &[&str], out: &Path, cwd: &Path) -> Value {
     args.extend_from_slice(extra);
     args.extend(["-o", out.to_str().unwrap(), "--json"]);
     ok_json(&args, cwd)
-}
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// A new archive with the sample finds imported (not measured).
-fn sample_archive() -> tempfile::TempDir {
-    let dir = tempfile::tempdir().unwrap();
-    let manifest = repo().join("sample-archive/manifest.csv");
-    ok_json(&["init", ".", "--json"], dir.path());
-    ok_json(
-        &["import", "--manifest", manifest.to_str().unwrap(), "--json"],
-        dir.path(),
-    );
-    dir
-}
-
-/// Grey values, size and pixels per metre of a PNG.
-fn read_png(path: &Path) -> (Vec<u8>, u32, u32, Option<u32>, png::ColorType) {
-    let f = std::fs::File::open(path).unwrap();
-    let mut r = png::Decoder::new(std::io::BufReader::new(f))
-        .read_info()
-        .unwrap();
-    let ppm = r.info().pixel_dims.map(|d| d.xppu);
-    let mut buf = vec![0; r.output_buffer_size().unwrap()];
-    let info = r.next_frame(&mut buf).unwrap();
-    buf.truncate(info.buffer_size());
-    (buf, info.width, info.height, ppm, info.color_type)
 }
 
 #[test]

@@ -16,7 +16,8 @@ mod store;
 pub use records::*;
 pub use store::{
     Archive, Change, FindColumn, NewAnalysis, NewFigure, NewMeasurement, NewProfile, NewScan,
-    insert_scan, record_figure, record_job, replace_analysis, upsert_find, upsert_find_change,
+    insert_scan, record_figure, record_job, replace_analysis, replace_derived_profile,
+    set_calipers, upsert_find, upsert_find_change,
 };
 
 use std::path::PathBuf;
@@ -52,6 +53,11 @@ pub const MIGRATIONS: &[Migration] = &[
         version: 3,
         name: "0003_analyses",
         sql: include_str!("../../schema/0003_analyses.sql"),
+    },
+    Migration {
+        version: 4,
+        name: "0004_calipers",
+        sql: include_str!("../../schema/0004_calipers.sql"),
     },
 ];
 

@@ -136,6 +136,74 @@ pub fn record_figure(tx: &Transaction<'_>, find_id: i64, f: &NewFigure) -> Resul
     Ok(tx.last_insert_rowid())
 }
 
+/// Replace the caliper readings of a find with `readings` (`(z_mm, thickness_mm)`; empty =
+/// remove them all). The whole set is written or nothing.
+pub fn set_calipers(tx: &Transaction<'_>, find_id: i64, readings: &[(f64, f64)]) -> Result<()> {
+    let err = |source| CatalogueError::Sqlite {
+        path: PathBuf::from(CATALOGUE_FILE),
+        source,
+    };
+    tx.execute(
+        "DELETE FROM caliper_readings WHERE find_id = ?1",
+        params![find_id],
+    )
+    .map_err(err)?;
+    let mut st = tx
+        .prepare("INSERT INTO caliper_readings (find_id, z_mm, thickness_mm) VALUES (?1, ?2, ?3)")
+        .map_err(err)?;
+    for &(z, t) in readings {
+        st.execute(params![find_id, z, t]).map_err(err)?;
+    }
+    Ok(())
+}
+
+/// Store a completed (or otherwise derived) profile of a find, replacing the find's previous
+/// profile of the same kind that is not part of a measurement.
+pub fn replace_derived_profile(
+    tx: &Transaction<'_>,
+    find_id: i64,
+    scan_id: Option<i64>,
+    profile: &NewProfile,
+    method: &str,
+    parameters: &serde_json::Value,
+    input_sha256: &str,
+) -> Result<i64> {
+    let err = |source| CatalogueError::Sqlite {
+        path: PathBuf::from(CATALOGUE_FILE),
+        source,
+    };
+    tx.execute(
+        "DELETE FROM profiles WHERE find_id = ?1 AND kind = ?2 AND analysis_id IS NULL",
+        params![find_id, profile.kind],
+    )
+    .map_err(err)?;
+    let pts: Vec<serde_json::Value> = profile
+        .points
+        .iter()
+        .filter(|q| q[0].is_finite() && q[1].is_finite())
+        .map(|q| serde_json::json!([q[0], q[1]]))
+        .collect();
+    tx.execute(
+        "INSERT INTO profiles (find_id, scan_id, kind, frame, points, reconstructed, method,
+                               parameters, software_version, input_sha256)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
+        params![
+            find_id,
+            scan_id,
+            profile.kind,
+            profile.frame.to_string(),
+            serde_json::Value::from(pts).to_string(),
+            serde_json::Value::from(profile.reconstructed.clone()).to_string(),
+            method,
+            parameters.to_string(),
+            crate::VERSION,
+            input_sha256,
+        ],
+    )
+    .map_err(err)?;
+    Ok(tx.last_insert_rowid())
+}
+
 /// Record a finished job on a find (`state`: `done`, `failed` or `cancelled`; `error` for a
 /// failure). The latest job decides whether a find is listed as failed.
 pub fn record_job(
@@ -703,6 +771,26 @@ impl Archive {
             .map_err(&err)?
             .collect::<std::result::Result<Vec<_>, _>>()
             .map_err(&err)
+    }
+
+    /// The caliper readings of a find, `(z_mm, thickness_mm)` by increasing height.
+    pub fn calipers_of(&self, find_id: i64) -> Result<Vec<(f64, f64)>> {
+        let err = |source| CatalogueError::Sqlite {
+            path: self.root().join(CATALOGUE_FILE),
+            source,
+        };
+        let mut st = self
+            .connection()
+            .prepare(
+                "SELECT z_mm, thickness_mm FROM caliper_readings WHERE find_id = ?1
+                 ORDER BY z_mm",
+            )
+            .map_err(err)?;
+        let rows = st
+            .query_map(params![find_id], |r| Ok((r.get(0)?, r.get(1)?)))
+            .map_err(err)?;
+        rows.collect::<std::result::Result<Vec<_>, _>>()
+            .map_err(err)
     }
 
     /// Scans of a find, the latest first.

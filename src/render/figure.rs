@@ -185,6 +185,11 @@ pub struct RenderParams {
     /// Smoothing scale (mm) of the curvature whose principal directions `hatch_principal`
     /// follows: the scale of the vessel's form, not of its decoration.
     pub direction_scale_mm: Option<f64>,
+    /// Cut away everything nearer the viewer than this depth (mm along the view direction,
+    /// measured from the object frame's origin): the front view with `Some(0.0)` shows a
+    /// vessel's far half from the inside, the view beyond the section of a vessel drawing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clip_front_mm: Option<f64>,
 }
 
 impl Default for RenderParams {
@@ -232,6 +237,7 @@ impl RenderParams {
             hatch: matches!(style, Style::Hatch | Style::HatchPrincipal).then(HatchParams::default),
             principal: (style == Style::HatchPrincipal).then(PrincipalFieldParams::default),
             direction_scale_mm: (style == Style::HatchPrincipal).then_some(2.0),
+            clip_front_mm: None,
         }
     }
 
@@ -305,6 +311,11 @@ impl RenderParams {
                 c.angle_deg,
                 "must be an angle between 0 and 180 degrees",
             );
+        }
+        if let Some(d) = self.clip_front_mm
+            && !d.is_finite()
+        {
+            return bad("clip_front_mm", d, "must be a finite depth in mm");
         }
         if let Some(d) = self.direction_scale_mm
             && !(d > 0.0 && d.is_finite())
@@ -474,6 +485,18 @@ pub fn render_cached(
     params: &RenderParams,
     cache: &mut RenderCache,
 ) -> Result<Figure, RenderError> {
+    render_with_camera(scene, params, None, cache)
+}
+
+/// [`render_cached`] through a given camera (`None`: fitted to the mesh with the margin), so
+/// that several figures of one object share one pixel grid (the halves of a vessel drawing).
+/// The camera's scale must be the one of `params`.
+pub fn render_with_camera(
+    scene: &Scene,
+    params: &RenderParams,
+    camera: Option<Camera>,
+    cache: &mut RenderCache,
+) -> Result<Figure, RenderError> {
     params.validate()?;
     let mesh = &scene.mesh;
     if mesh.triangles.is_empty() {
@@ -481,14 +504,26 @@ pub fn render_cached(
     }
     let mut resolved = params.clone();
     let px = params.scale.px_per_mm();
-    let camera = Camera::fit(&mesh.positions, params.view, px, params.margin_mm)?;
+    let camera = match camera {
+        Some(c) => c,
+        None => Camera::fit(&mesh.positions, params.view, px, params.margin_mm)?,
+    };
     let screen: Vec<DVec3> = mesh
         .positions
         .par_iter()
         .with_min_len(4096)
         .map(|&p| camera.project(p))
         .collect();
-    let gbuf = raster::rasterize(&screen, &mesh.triangles, camera.width, camera.height);
+    let mut gbuf = GBuffer::empty(0, 0);
+    let near = params.clip_front_mm.map_or(f32::NEG_INFINITY, |d| d as f32);
+    raster::rasterize_beyond_into(
+        &mut gbuf,
+        &screen,
+        &mesh.triangles,
+        camera.width,
+        camera.height,
+        near,
+    );
     let style_err = |e: &dyn std::fmt::Display| RenderError::Style(e.to_string());
     let normal_scale = params
         .normal_scale_mm

@@ -145,6 +145,21 @@ pub fn rasterize_into(
     width: u32,
     height: u32,
 ) {
+    rasterize_beyond_into(g, screen, triangles, width, height, f32::NEG_INFINITY);
+}
+
+/// [`rasterize_into`] keeping only what lies at a depth `≥ near` (mm): everything nearer the
+/// viewer is cut away, as by a clipping plane parallel to the image (the section view of a
+/// vessel drawing, which shows the inner surface beyond the cut). A pixel whose nearest
+/// surfaces are all cut shows the next one behind the plane, or nothing.
+pub fn rasterize_beyond_into(
+    g: &mut GBuffer,
+    screen: &[DVec3],
+    triangles: &[[u32; 3]],
+    width: u32,
+    height: u32,
+    near: f32,
+) {
     let n = width as usize * height as usize;
     g.width = width;
     g.height = height;
@@ -180,7 +195,7 @@ pub fn rasterize_into(
                         let z = (zy + plane.zx * di as f64) as f32;
                         // Triangles come in ascending index order: `<` keeps the lower
                         // index on equal depth.
-                        let nearer = z < *d;
+                        let nearer = z < *d && z >= near;
                         *d = if nearer { z } else { *d };
                         *k = if nearer { ti } else { *k };
                     }

@@ -603,11 +603,24 @@ pub fn detail_lines(d: &FindDetail, w: u16, theme: Theme) -> Vec<Line<'static>> 
         lines.push(Line::default());
         lines.push(heading(theme, w, &format!("Figures ({})", d.figures.len())));
         for f in &d.figures {
-            let what = f.style.clone().unwrap_or_else(|| f.kind.clone());
-            let view = f.parameters["parameters"]["view"]
-                .as_str()
-                .map(str::to_string)
-                .unwrap_or_default();
+            let what = match f.kind.as_str() {
+                "render" => f.style.clone().unwrap_or_else(|| f.kind.clone()),
+                k => k.to_string(),
+            };
+            let view = match f.kind.as_str() {
+                "plate" | "drawing" => f.parameters["layout"]["denominator"]
+                    .as_f64()
+                    .map(|d| format!("1:{d}"))
+                    .unwrap_or_default(),
+                "unrolling" => f.parameters["parameters"]["kind"]
+                    .as_str()
+                    .map(str::to_string)
+                    .unwrap_or_default(),
+                _ => f.parameters["parameters"]["view"]
+                    .as_str()
+                    .map(str::to_string)
+                    .unwrap_or_default(),
+            };
             let scale = f
                 .px_per_mm
                 .map(|p| format!("{p:.2} px/mm"))
