@@ -262,6 +262,12 @@ pub fn completion(
             .unwrap_or_else(|| subject.calipers.clone()),
         ..CompleteParams::default()
     };
+    let explicit = req.thickness_mm.is_some() || !params.calipers.is_empty();
+    if !explicit && !inner_has_gaps(&p.outer, &p.inner, p.complete) {
+        // a wall scanned inside and out: nothing to complete (thickness-based coverage would
+        // flag rounded lips and solid feet as gaps)
+        return Ok((None, None));
+    }
     match complete::complete_profile(&p.outer, &p.inner, &params) {
         Ok(c) => Ok((Some(c), None)),
         Err(e @ CompleteError::NeedsThickness { .. }) => Ok((None, Some(e.to_string()))),
@@ -270,6 +276,30 @@ pub fn completion(
             error,
         }),
     }
+}
+
+/// Whether the scanned inner wall evidently misses a part: no inner wall at all, a jump in
+/// it (a segment longer than ten times its median spacing and than 10 mm, the first one from
+/// the lip up to 8 mm excepted: the lip's own closing), or, on a complete vessel whose outer
+/// wall starts on the axis, an inner wall that stops more than 10 mm short of the axis.
+pub fn inner_has_gaps(outer: &[[f64; 2]], inner: &[[f64; 2]], complete: bool) -> bool {
+    if inner.len() < 2 {
+        return true;
+    }
+    let len: Vec<f64> = inner
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+        .collect();
+    let mut sorted = len.clone();
+    sorted.sort_by(f64::total_cmp);
+    let spacing = sorted[sorted.len() / 2];
+    let jump = len
+        .iter()
+        .enumerate()
+        .any(|(k, &l)| l > (10.0 * spacing).max(10.0) && !(k == 0 && l <= 8.0));
+    let starts_on_axis = outer.first().is_some_and(|p| p[0] < 1.0);
+    let short_of_axis = complete && starts_on_axis && inner.last().is_some_and(|p| p[0] > 10.0);
+    jump || short_of_axis
 }
 
 /// Store a completed profile of a find (kind `completed`, flags per point).
@@ -317,87 +347,247 @@ pub fn store_completion(
     Ok(())
 }
 
-/// Whether a developed surface carries relief that is not rotationally symmetric
-/// (decoration an unrolling shows: stamps, dots, zigzags, radial lines), and the fraction of
-/// its vertices that stand out.
-///
-/// Method: the relief `d` of the developed vertices is binned into 2 mm cells of the
-/// development, each cell's median taken, and every vertex compared with the median of the
-/// 5 × 5 cells around its own (a 10 mm high-pass, which removes ovality, lean and the
-/// profile's own grooves running round the vessel). A vertex stands out when it differs by
-/// more than `threshold_mm`; the surface is decorated when more than `min_fraction` of its
-/// vertices do.
-pub fn relief_fraction(dev: &Developed, threshold_mm: f64) -> f64 {
+/// Arc length along `line` of the point of `line` nearest to each of `pts` (all in the (r, z)
+/// half plane, mm), through a grid of 2 mm cells holding the segments within `reach_mm`;
+/// `NaN` for a point farther than that from the line.
+fn nearest_arc_length(line: &[[f64; 2]], pts: &[[f64; 2]], reach_mm: f64) -> Vec<f64> {
+    let n = line.len();
+    if n < 2 {
+        return vec![f64::NAN; pts.len()];
+    }
+    let mut s = vec![0.0; n];
+    for k in 1..n {
+        s[k] = s[k - 1] + (line[k][0] - line[k - 1][0]).hypot(line[k][1] - line[k - 1][1]);
+    }
     let cell = 2.0;
-    let [x0, x1, y0, y1] = dev.extent_mm;
-    if !(x1 > x0 && y1 > y0) {
-        return 0.0;
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in line {
+        lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+        hi = [hi[0].max(p[0]), hi[1].max(p[1])];
     }
-    let nx = ((x1 - x0) / cell).floor() as usize + 1;
-    let ny = ((y1 - y0) / cell).floor() as usize + 1;
-    if nx.saturating_mul(ny) > 50_000_000 {
-        return 0.0;
+    let lo = [lo[0] - reach_mm, lo[1] - reach_mm];
+    let nx = (((hi[0] + reach_mm - lo[0]) / cell).ceil() as usize).max(1);
+    let ny = (((hi[1] + reach_mm - lo[1]) / cell).ceil() as usize).max(1);
+    if nx.saturating_mul(ny) > 10_000_000 {
+        return vec![f64::NAN; pts.len()];
     }
-    let pts: Vec<(usize, f64)> = dev
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
+    for k in 0..n - 1 {
+        let (a, b) = (line[k], line[k + 1]);
+        let i0 = ((a[0].min(b[0]) - reach_mm - lo[0]) / cell)
+            .floor()
+            .max(0.0) as usize;
+        let i1 = (((a[0].max(b[0]) + reach_mm - lo[0]) / cell).floor() as usize).min(nx - 1);
+        let j0 = ((a[1].min(b[1]) - reach_mm - lo[1]) / cell)
+            .floor()
+            .max(0.0) as usize;
+        let j1 = (((a[1].max(b[1]) + reach_mm - lo[1]) / cell).floor() as usize).min(ny - 1);
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                grid[j * nx + i].push(k as u32);
+            }
+        }
+    }
+    pts.iter()
+        .map(|p| {
+            let i = ((p[0] - lo[0]) / cell).floor();
+            let j = ((p[1] - lo[1]) / cell).floor();
+            if !(i >= 0.0 && j >= 0.0 && (i as usize) < nx && (j as usize) < ny) {
+                return f64::NAN;
+            }
+            let mut best = (reach_mm * reach_mm, f64::NAN);
+            for &k in &grid[j as usize * nx + i as usize] {
+                let k = k as usize;
+                let (a, b) = (line[k], line[k + 1]);
+                let d = [b[0] - a[0], b[1] - a[1]];
+                let l2 = d[0] * d[0] + d[1] * d[1];
+                let t = if l2 > 0.0 {
+                    (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let q = [a[0] + t * d[0] - p[0], a[1] + t * d[1] - p[1]];
+                let e = q[0] * q[0] + q[1] * q[1];
+                if e < best.0 {
+                    best = (e, s[k] + t * l2.sqrt());
+                }
+            }
+            best.1
+        })
+        .collect()
+}
+
+/// The fraction of a developed surface's vertices whose relief is not rotationally symmetric
+/// (decoration an unrolling shows: stamps, dots, zigzags, radial lines).
+///
+/// Method: each developed vertex's relief (its distance from the developing cone or
+/// cylinder) has the median relief of its ring taken off — the vertices whose nearest point
+/// on the outer profile lies in the same 0.1 mm of the profile's arc length — which removes
+/// the profile itself and every groove or ridge running round the vessel; then the median of
+/// the 22 mm of its ring of cells around it (cells of 2 mm along the circle by 0.5 mm along
+/// the profile: ovality, lean and what is left of a groove shifted by them, departures that
+/// vary slowly along the circle).
+/// Only vertices 10 mm inside the developed surface along the circle and 2 mm across count
+/// (not on breaks, holes, the lip or the ends of the band), and not those of hole-filled
+/// faces. A vertex stands out when what is left exceeds `threshold_mm`.
+pub fn relief_fraction(dev: &Developed, outer: &[[f64; 2]], threshold_mm: f64) -> f64 {
+    decoration(dev, outer, threshold_mm).0
+}
+
+/// [`relief_fraction`] and the height band (mm above the base) where the relief is: the 1 mm
+/// bins of the heights of the vertices that stand out that hold at least 15 % of the fullest
+/// bin, from the lowest to the highest.
+pub fn decoration(
+    dev: &Developed,
+    outer: &[[f64; 2]],
+    threshold_mm: f64,
+) -> (f64, Option<[f64; 2]>) {
+    if dev.source_mm.len() != dev.mesh.positions.len() {
+        return (0.0, None);
+    }
+    let (cell, cell_h, ring_w) = (2.0, 0.5, 0.1);
+    let rz: Vec<[f64; 2]> = dev
+        .source_mm
+        .iter()
+        .map(|q| [q.x.hypot(q.y), q.z])
+        .collect();
+    let mut s = nearest_arc_length(outer, &rz, 5.0);
+    // reconstructed (hole-filled) surface is no decoration
+    for (t, f) in dev.mesh.triangles.iter().zip(dev.filled.iter()) {
+        if *f {
+            for &v in t {
+                if let Some(x) = s.get_mut(v as usize) {
+                    *x = f64::NAN;
+                }
+            }
+        }
+    }
+    let total = s
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max);
+    let r_max = rz
+        .iter()
+        .map(|p| p[0])
+        .filter(|r| r.is_finite())
+        .fold(0.0, f64::max);
+    // cells along the circle (u = θ·r, mm) and along the profile (s, mm)
+    let nx = ((2.0 * std::f64::consts::PI * r_max) / cell).ceil() as usize + 1;
+    let ny = (total / cell_h).floor() as usize + 1;
+    let nring = (total / ring_w).floor() as usize + 1;
+    if nx.saturating_mul(ny) > 50_000_000 || total.is_nan() || total <= 0.0 {
+        return (0.0, None);
+    }
+    // (cell, ring, relief) per vertex near the profile
+    let zs: Vec<f64> = dev
         .mesh
         .positions
         .iter()
-        .filter(|p| p.is_finite())
-        .map(|p| {
-            let i = (((p.x - x0) / cell).floor().max(0.0) as usize).min(nx - 1);
-            let j = (((p.z - y0) / cell).floor().max(0.0) as usize).min(ny - 1);
-            (j * nx + i, -p.y)
+        .zip(dev.source_mm.iter())
+        .zip(s.iter())
+        .filter(|((p, q), s)| p.is_finite() && q.is_finite() && s.is_finite())
+        .map(|((_, q), _)| q.z)
+        .collect();
+    let pts: Vec<(usize, usize, f64)> = dev
+        .mesh
+        .positions
+        .iter()
+        .zip(dev.source_mm.iter())
+        .zip(s.iter())
+        .filter(|((p, q), s)| p.is_finite() && q.is_finite() && s.is_finite())
+        .map(|((p, q), &s)| {
+            let theta = q.y.atan2(q.x) + std::f64::consts::PI;
+            let u = theta * q.x.hypot(q.y);
+            let i = ((u / cell).floor().max(0.0) as usize).min(nx - 1);
+            let j = ((s / cell_h).floor().max(0.0) as usize).min(ny - 1);
+            let ring = ((s / ring_w).floor().max(0.0) as usize).min(nring - 1);
+            (j * nx + i, ring, -p.y)
         })
         .collect();
     if pts.is_empty() {
-        return 0.0;
+        return (0.0, None);
     }
-    // per cell: the median relief (cells sorted by index, then relief)
-    let mut sorted = pts.clone();
-    sorted.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    let mut med = vec![f64::NAN; nx * ny];
-    let mut k = 0;
-    while k < sorted.len() {
-        let c = sorted[k].0;
-        let mut e = k;
-        while e < sorted.len() && sorted[e].0 == c {
-            e += 1;
+    let medians = |keyed: &mut Vec<(usize, f64)>, n: usize| -> Vec<f64> {
+        keyed.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        let mut med = vec![f64::NAN; n];
+        let mut k = 0;
+        while k < keyed.len() {
+            let c = keyed[k].0;
+            let mut e = k;
+            while e < keyed.len() && keyed[e].0 == c {
+                e += 1;
+            }
+            med[c] = keyed[(k + e) / 2].1;
+            k = e;
         }
-        med[c] = sorted[(k + e) / 2].1;
-        k = e;
-    }
-    // per cell: the median of the 5 × 5 cell medians around it
+        med
+    };
+    let ring_med = medians(&mut pts.iter().map(|&(_, r, d)| (r, d)).collect(), nring);
+    let e: Vec<(usize, f64)> = pts.iter().map(|&(c, r, d)| (c, d - ring_med[r])).collect();
+    let med = medians(&mut e.clone(), nx * ny);
+    // per cell: the median of the 11 cells of its row around it (22 mm along the circle);
+    // only cells with that whole row part and the cells 2 mm above and below on the surface
+    // count: breaks, holes, the lip and the band's ends (where the surface turns away) are
+    // left out
     let mut around = vec![f64::NAN; nx * ny];
-    let mut buf: Vec<f64> = Vec::with_capacity(25);
-    for j in 0..ny {
-        for i in 0..nx {
-            if med[j * nx + i].is_nan() {
+    let mut buf: Vec<f64> = Vec::with_capacity(11);
+    let present = |i: usize, j: usize| !med[j * nx + i].is_nan();
+    for j in 4..ny.saturating_sub(4) {
+        for i in 5..nx.saturating_sub(5) {
+            if !(present(i, j) && present(i, j - 4) && present(i, j + 4)) {
                 continue;
             }
             buf.clear();
-            for jj in j.saturating_sub(2)..(j + 3).min(ny) {
-                for ii in i.saturating_sub(2)..(i + 3).min(nx) {
-                    let m = med[jj * nx + ii];
-                    if !m.is_nan() {
-                        buf.push(m);
-                    }
+            for ii in i - 5..=i + 5 {
+                if present(ii, j) {
+                    buf.push(med[j * nx + ii]);
                 }
             }
+            if buf.len() < 11 {
+                continue;
+            }
             buf.sort_by(f64::total_cmp);
-            around[j * nx + i] = buf[buf.len() / 2];
+            around[j * nx + i] = buf[5];
         }
     }
-    let out = pts
-        .iter()
-        .filter(|(c, d)| (d - around[*c]).abs() > threshold_mm)
-        .count();
-    out as f64 / pts.len() as f64
+    let mut inside = 0usize;
+    let mut heights: Vec<f64> = Vec::new();
+    for (&(c, d), &z) in e.iter().zip(zs.iter()) {
+        if around[c].is_nan() {
+            continue;
+        }
+        inside += 1;
+        if (d - around[c]).abs() > threshold_mm {
+            heights.push(z);
+        }
+    }
+    if inside == 0 {
+        return (0.0, None);
+    }
+    // the band: the 1 mm height bins holding at least 15 % of the fullest bin's count, from
+    // the lowest to the highest such bin (scattered outliers elsewhere do not widen it)
+    let band = (!heights.is_empty()).then(|| {
+        let lo = heights.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = heights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let nb = ((hi - lo).floor() as usize + 1).min(100_000);
+        let mut hist = vec![0usize; nb];
+        for &z in &heights {
+            hist[(((z - lo).floor()) as usize).min(nb - 1)] += 1;
+        }
+        let peak = hist.iter().copied().max().unwrap_or(0);
+        let keep = |c: usize| c * 100 >= peak * 15;
+        let first = hist.iter().position(|&c| keep(c)).unwrap_or(0);
+        let last = hist.iter().rposition(|&c| keep(c)).unwrap_or(nb - 1);
+        [lo + first as f64, lo + last as f64 + 1.0]
+    });
+    (heights.len() as f64 / inside as f64, band)
 }
 
 /// Relief (mm) above which a developed vertex stands out from its surroundings.
-pub const DECORATION_RELIEF_MM: f64 = 0.15;
+pub const DECORATION_RELIEF_MM: f64 = 0.3;
 /// Fraction of standing-out vertices above which a surface counts as decorated.
-pub const DECORATION_FRACTION: f64 = 0.01;
+pub const DECORATION_FRACTION: f64 = 0.0125;
 
 /// Whether the plate shows an unrolling.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -554,18 +744,48 @@ fn prepare_plate(
             &outer,
             &req.unroll,
         ) {
-            Ok(dev) => {
-                let f = relief_fraction(&dev, DECORATION_RELIEF_MM);
+            Ok(mut dev) => {
+                let (f, band) = decoration(&dev, &outer, DECORATION_RELIEF_MM);
                 let decorated = f > DECORATION_FRACTION;
+                // the plate unrolls the decorated band (with 5 mm around it), unless a band
+                // is asked for
+                let mut used = req.unroll.clone();
+                if decorated
+                    && req.unroll.band_mm.is_none()
+                    && let Some([z0, z1]) = band
+                    && z1 > z0
+                {
+                    used.band_mm = Some([z0 - 5.0, z1 + 5.0]);
+                    // one cone fitted over the band: one continuous development
+                    if used.kind == unroll::UnrollKind::Auto {
+                        used.kind = unroll::UnrollKind::Cone;
+                    }
+                    let lo = outer.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
+                    let hi = outer.iter().map(|p| p[1]).fold(f64::NEG_INFINITY, f64::max);
+                    if let Some(b) = used.band_mm.as_mut() {
+                        b[0] = b[0].max(lo);
+                        b[1] = b[1].min(hi);
+                    }
+                    if let Ok(d) =
+                        unroll::unroll(&subject.scene.mesh, &subject.scene.filled, &outer, &used)
+                    {
+                        dev = d;
+                    } else {
+                        used = req.unroll.clone();
+                    }
+                }
                 record["decoration"] = json!({
+                    "method": "relief off the ring median, 0.3 mm",
                     "relief_threshold_mm": DECORATION_RELIEF_MM,
+                    "min_fraction": DECORATION_FRACTION,
                     "fraction_standing_out": f,
+                    "band_mm": band,
                     "decorated": decorated,
                 });
                 if decorated || req.unrolling == UnrollChoice::Always {
                     record["unrolling"] = json!({
                         "method": unroll::METHOD,
-                        "parameters": req.unroll,
+                        "parameters": used,
                         "pieces": dev.pieces,
                         "distortion": dev.distortion,
                     });
@@ -697,16 +917,22 @@ pub fn plate_of(subject: &Subject, req: &PlateRequest) -> Result<PlateOutput, Pu
     });
     let hash = sha256_hex(provenance.to_string().as_bytes())[..12].to_string();
     let mut cache = RenderCache::new();
-    let (mut page, info) =
-        layout::find_plate(&mut find, &plate, &hash, &mut cache).map_err(|error| {
-            PublishError::Plate {
-                what: subject.source.clone(),
-                error,
-            }
-        })?;
+    let laid = if req.drawing_only {
+        layout::drawing_page(&find, &plate, &mut cache)
+    } else {
+        layout::find_plate(&mut find, &plate, &hash, &mut cache)
+    };
+    let (mut page, info) = laid.map_err(|error| PublishError::Plate {
+        what: subject.source.clone(),
+        error,
+    })?;
     let mut provenance = provenance;
     provenance["layout"] = serde_json::to_value(&info).unwrap_or(Value::Null);
-    page.title = format!("{} — plate", subject.header.inventory_no);
+    page.title = if req.drawing_only {
+        format!("{} — vessel drawing", subject.header.inventory_no)
+    } else {
+        format!("{} — plate", subject.header.inventory_no)
+    };
     page.provenance = provenance.to_string();
     Ok(PlateOutput {
         page,

@@ -5,7 +5,7 @@
 mod common;
 use common::{ok_json, read_png, repo, run, sample_archive, shared_data, sherd};
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde_json::Value;
 

@@ -389,7 +389,7 @@ pub fn find_plate(
     let m = params.margin_mm;
     let cw = pw - 2.0 * m;
     let rows = table_rows(find.analysis);
-    let notes_h = find.notes.len() as f64 * TABLE_ROW_MM;
+    let notes_h = (find.notes.len() + 2) as f64 * TABLE_ROW_MM;
     let table_h = (rows.len() + 1) as f64 * TABLE_ROW_MM + 2.0 + notes_h;
     let bar_h = 10.0;
     let avail_h = ph - 2.0 * m - HEADER_MM - FOOTER_MM - table_h - bar_h - GAP_MM;
@@ -409,14 +409,25 @@ pub fn find_plate(
         .map(|s| view_extent(s, View::Front, params.exterior.margin_mm));
     // the second part beside or below the drawing: the top view, or the sherd's exterior
     let second = sv.or(tv);
+    // the finest scale first: at 1:1 and 1:2 the second part (top view, exterior) is left
+    // out rather than the drawing made smaller; coarser scales keep it
+    let mut attempts: Vec<(f64, bool)> = Vec::new();
+    for fine in [true, false] {
+        for with_second in [true, false] {
+            for &d in &params.denominators {
+                if (d <= 2.0) == fine {
+                    attempts.push((d, with_second));
+                }
+            }
+        }
+    }
     let mut choice = None;
-    for &d in &params.denominators {
+    for &(d, with_second) in &attempts {
         let a = [dr[0] / d, dr[1] / d];
-        let fits_alone = a[0] <= cw && a[1] <= avail_h;
-        if !fits_alone {
+        if !(a[0] <= cw && a[1] <= avail_h) {
             continue;
         }
-        let layout = match second {
+        let layout = match second.filter(|_| with_second) {
             None => Some(false),
             Some(s) => {
                 let b = [s[0] / d, s[1] / d];
@@ -430,11 +441,11 @@ pub fn find_plate(
             }
         };
         if let Some(stacked) = layout {
-            choice = Some((d, stacked));
+            choice = Some((d, stacked, with_second || second.is_none()));
             break;
         }
     }
-    let Some((d, stacked)) = choice else {
+    let Some((d, stacked, show_second)) = choice else {
         let last = params.denominators.last().copied().unwrap_or(1.0);
         return Err(geo(
             "plate",
@@ -471,7 +482,21 @@ pub fn find_plate(
     let mut bottom = top + dw.page.height_mm;
     let mut right = x0 + dw.page.width_mm;
     // the second part
-    let second_page = match (find.sherd_view, params.top_view) {
+    if !show_second {
+        find.notes.push(format!(
+            "The {} is left out to draw the find at {}.",
+            if find.sherd_view.is_some() {
+                "exterior view"
+            } else {
+                "top view"
+            },
+            fmt_denominator(d)
+        ));
+    }
+    let second_page = match (
+        find.sherd_view.filter(|_| show_second),
+        params.top_view && show_second,
+    ) {
         (Some(s), _) => {
             let mut c = RenderCache::new();
             Some((

@@ -80,6 +80,10 @@ pub struct SectionSummary {
     pub extent_mm: [f64; 2],
 }
 
+/// One section ready to draw: its chains in the plane (closed or not), its bounding box
+/// `[u0, v0, u1, v1]` and its summary.
+type Drawn = (Vec<(Vec<DVec2>, bool)>, [f64; 4], SectionSummary);
+
 /// The in-plane 2D frame: (origin, horizontal, vertical).
 fn plane_frame(point: DVec3, normal: DVec3, up: DVec3) -> (DVec3, DVec3, DVec3) {
     let mut v = up - normal * up.dot(normal);
@@ -139,7 +143,7 @@ pub fn section_drawing(
         .collect();
     let sections = index.sections(&planes);
     let up = DVec3::from_array(params.up);
-    let mut drawn: Vec<(Vec<(Vec<DVec2>, bool)>, [f64; 4], SectionSummary)> = Vec::new();
+    let mut drawn: Vec<Drawn> = Vec::new();
     for (k, (plane, sec)) in planes.iter().zip(sections.iter()).enumerate() {
         let (o, h, v) = plane_frame(plane.point, normal, up);
         let mut lo = [f64::INFINITY; 2];

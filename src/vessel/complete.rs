@@ -87,6 +87,9 @@ const MEET_FACTOR: f64 = 0.5;
 /// An inner segment longer than this multiple of the inner's median spacing, and than
 /// [`JUMP_MIN_MM`], jumps over an unscanned part.
 const JUMP_FACTOR: f64 = 10.0;
+/// Longest first inner segment (from the lip point) taken as the lip's closing rather than
+/// as a jump over an unscanned part (mm).
+const LIP_CLOSING_MM: f64 = 8.0;
 /// See [`JUMP_FACTOR`] (mm).
 const JUMP_MIN_MM: f64 = 2.0;
 
@@ -1109,7 +1112,7 @@ pub fn complete_profile(
     let s_outer = arc_lengths(&o);
     let total = s_outer.last().copied().unwrap_or(0.0);
     let step = params.step_mm;
-    if !(total / step <= MAX_SAMPLES) {
+    if (total / step).is_nan() || total / step > MAX_SAMPLES {
         return Err(CompleteError::InvalidParams(format!(
             "step_mm = {step} is too small for an outer wall of {total:.1} mm (at most {} \
              samples)",
@@ -1166,9 +1169,14 @@ pub fn complete_profile(
     // Inner segments much longer than the inner's spacing jump over an unscanned part.
     let seg_len: Vec<f64> = inn.windows(2).map(|w| (w[1] - w[0]).length()).collect();
     let spacing = median(seg_len.clone()).unwrap_or(0.0);
+    // The first segment leaves the lip point: a short one is the lip's own closing (the
+    // median profile thins out on a rounded lip, where few angles agree), not a gap.
     let jump: Vec<bool> = seg_len
         .iter()
-        .map(|&l| l > (JUMP_FACTOR * spacing).max(JUMP_MIN_MM))
+        .enumerate()
+        .map(|(k, &l)| {
+            l > (JUMP_FACTOR * spacing).max(JUMP_MIN_MM) && !(k == 0 && l <= LIP_CLOSING_MM)
+        })
         .collect();
 
     // Ray hits and nearest inner points.
