@@ -262,10 +262,10 @@ pub fn completion(
             .unwrap_or_else(|| subject.calipers.clone()),
         ..CompleteParams::default()
     };
-    let explicit = req.thickness_mm.is_some() || !params.calipers.is_empty();
-    if !explicit && !inner_has_gaps(&p.outer, &p.inner, p.complete) {
-        // a wall scanned inside and out: nothing to complete (thickness-based coverage would
-        // flag rounded lips and solid feet as gaps)
+    if !inner_has_gaps(&p.outer, &p.inner, p.complete) {
+        // a wall scanned inside and out: nothing to complete, whatever thickness or caliper
+        // readings are at hand (thickness-based coverage would flag rounded lips and solid
+        // feet as gaps)
         return Ok((None, None));
     }
     match complete::complete_profile(&p.outer, &p.inner, &params) {

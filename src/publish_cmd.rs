@@ -579,7 +579,7 @@ pub fn profile(archive_dir: &Path, args: &ProfileArgs) -> Result<ExitCode> {
     let report: Value = json!({
         "inventory_no": subject.header.inventory_no,
         "calipers": subject.calipers,
-        "completed": completed.as_ref().map(|c| c.completed),
+        "completed": completed.as_ref().is_some_and(|c| c.completed),
         "source": completed.as_ref().map(|c| serde_json::to_value(&c.source).unwrap_or(Value::Null)),
         "method": completed.as_ref().map(|c| c.method.clone()),
         "not_completed_because": why,
@@ -618,7 +618,7 @@ pub fn profile(archive_dir: &Path, args: &ProfileArgs) -> Result<ExitCode> {
             }
             (Some(_), _) => eprintln!("  inner wall fully scanned: nothing to complete"),
             (None, Some(w)) => eprintln!("  not completed: {w}"),
-            (None, None) => {}
+            (None, None) => eprintln!("  inner wall fully scanned: nothing to complete"),
         }
     }
     Ok(ExitCode::SUCCESS)

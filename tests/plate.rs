@@ -121,8 +121,10 @@ fn check_scale_bar(png_path: &Path, bar: &Value, px_per_mm: f64) {
     let y = ((bar["y_mm"].as_f64().unwrap() + bar["base_height_mm"].as_f64().unwrap() / 2.0)
         * px_per_mm) as u32;
     let row = &grey[(y * w) as usize..((y + 1) * w) as usize];
-    let first = row.iter().position(|&g| g < 128).unwrap() as f64;
-    let last = row.iter().rposition(|&g| g < 128).unwrap() as f64 + 1.0;
+    // the contiguous dark run that starts at the bar's left end
+    let start = row.iter().position(|&g| g < 128).unwrap();
+    let run = row[start..].iter().take_while(|&&g| g < 128).count();
+    let (first, last) = (start as f64, (start + run) as f64);
     assert_eq!(first, x0.round(), "{}", png_path.display());
     assert!(
         (last - first - len_px).abs() <= 0.5,
@@ -449,4 +451,144 @@ fn plates_of_the_real_vessels() {
             "{err}"
         );
     }
+}
+
+/// The test pot with its inner wall removed above `z_cut` (below the lip), as an OBJ: the
+/// scan of a closed jar whose neck could not be reached inside.
+fn jar_without_neck_inside(dir: &Path, z_cut: f64) -> (std::path::PathBuf, sherd::synth::Truth) {
+    let s = synth::vessel(&VesselSpec::test_pot().ideal(), 5).unwrap();
+    let t = s.truth.clone();
+    let a = glam::DVec3::from_array(t.axis_point_mm);
+    let c = glam::DVec3::from_array(t.axis_direction).normalize();
+    let mut mesh = s.mesh.clone();
+    mesh.triangles.retain(|tri| {
+        let [p, q, r] = tri.map(|i| mesh.positions[i as usize]);
+        let m = (p + q + r) / 3.0;
+        let n = (q - p).cross(r - p);
+        let z = (m - a).dot(c);
+        let radial = (m - a) - c * z;
+        let inward = n.dot(radial) < 0.0 && n.dot(c).abs() < 0.7 * n.length();
+        !(inward && z > z_cut && z < t.height_mm - 4.0)
+    });
+    let path = dir.join("jar.obj");
+    let f = std::fs::File::create(&path).unwrap();
+    sherd::mesh::io::obj::write(std::io::BufWriter::new(f), &mesh, &["test jar"]).unwrap();
+    (path, t)
+}
+
+#[test]
+fn an_unscanned_neck_is_completed_and_flagged() {
+    let dir = tempfile::tempdir().unwrap();
+    let height = synth::vessel(&VesselSpec::test_pot().ideal(), 5)
+        .unwrap()
+        .truth
+        .height_mm;
+    let (jar, truth) = jar_without_neck_inside(dir.path(), 0.6 * height);
+    // only the lip's inside is left: too little to estimate the wall from, so it asks
+    let v = ok_json(
+        &["profile", jar.to_str().unwrap(), "--units", "mm", "--json"],
+        dir.path(),
+    );
+    assert_eq!(v["completed"], false);
+    let why = v["not_completed_because"].as_str().unwrap();
+    assert!(why.contains("caliper readings"), "{why}");
+    // with the wall thickness given (the true median thickness) the inner wall is completed
+    let mut t: Vec<f64> = truth
+        .wall_thickness_samples
+        .iter()
+        .map(|w| w.thickness_mm)
+        .collect();
+    t.sort_by(f64::total_cmp);
+    let thickness = format!("{}", t[t.len() / 2]);
+    let v = ok_json(
+        &[
+            "profile",
+            jar.to_str().unwrap(),
+            "--units",
+            "mm",
+            "--thickness-mm",
+            &thickness,
+            "--json",
+        ],
+        dir.path(),
+    );
+    assert_eq!(v["completed"], true, "{}", v["not_completed_because"]);
+    assert!(v["source"]["Given"].is_object(), "{}", v["source"]);
+    // caliper readings of the true wall at several heights drive it instead, and the
+    // completed wall then lies on the true inner wall (PCHIP between the readings)
+    let readings: Vec<String> = truth
+        .wall_thickness_samples
+        .iter()
+        .filter(|w| {
+            !w.on_groove && w.z_mm > 0.15 * truth.height_mm && w.z_mm < 0.95 * truth.height_mm
+        })
+        .map(|w| format!("{:.3}:{:.3}", w.z_mm, w.thickness_mm))
+        .collect();
+    assert!(readings.len() >= 4, "{readings:?}");
+    let calipers = readings.join(",");
+    let v = ok_json(
+        &[
+            "profile",
+            jar.to_str().unwrap(),
+            "--units",
+            "mm",
+            "--caliper",
+            &calipers,
+            "--json",
+        ],
+        dir.path(),
+    );
+    assert!(v["source"]["Calipers"].is_object(), "{}", v["source"]);
+    let inner: Vec<[f64; 2]> = serde_json::from_value(v["inner"].clone()).unwrap();
+    let flags: Vec<bool> = serde_json::from_value(v["inner_completed"].clone()).unwrap();
+    let done: Vec<&[f64; 2]> = inner
+        .iter()
+        .zip(&flags)
+        .filter(|(_, f)| **f)
+        .map(|(p, _)| p)
+        .collect();
+    assert!(done.len() > 10, "{} completed points", done.len());
+    let (z_lo, z_hi) = truth
+        .wall_thickness_samples
+        .iter()
+        .filter(|w| {
+            !w.on_groove && w.z_mm > 0.15 * truth.height_mm && w.z_mm < 0.95 * truth.height_mm
+        })
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), w| {
+            (a.min(w.z_mm), b.max(w.z_mm))
+        });
+    let mut worst: f64 = 0.0;
+    for p in done.iter().filter(|p| p[1] > z_lo && p[1] < z_hi) {
+        let d = polygon_dist(DVec2::new(p[0], p[1]), &truth.section_mm);
+        worst = worst.max(d);
+    }
+    eprintln!(
+        "completed wall from {} caliper readings: {} points, worst distance to the true section {worst:.3} mm",
+        readings.len(),
+        done.len()
+    );
+    assert!(worst < 0.3, "{worst}");
+    // the plate says so, and draws the completed part
+    let out = dir.path().join("jar.svg");
+    let v = ok_json(
+        &[
+            "plate",
+            jar.to_str().unwrap(),
+            "--units",
+            "mm",
+            "--thickness-mm",
+            &thickness,
+            "-o",
+            out.to_str().unwrap(),
+            "--json",
+        ],
+        dir.path(),
+    );
+    let notes = v["notes"].to_string();
+    assert!(notes.contains("completed (dashed)"), "{notes}");
+    let svg = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        svg.contains("stroke-dasharray"),
+        "dashed lines in the drawing"
+    );
 }
