@@ -17,9 +17,11 @@
 //!   area. Because the signs come from the fill rule, both non-zero and even-odd are exact,
 //!   and overlapping parts of a stroke do not darken twice.
 //! * A row whose chains all span its full height and do not cross is one strip (exact).
-//!   Otherwise the row is cut into [`STRIPS`] equal strips; the only approximation is then
-//!   where edges cross inside a ¼-pixel strip (or a turning contour sorts wrongly against a
-//!   neighbour closer than that).
+//!   Otherwise the row is cut into [`STRIPS`] equal strips, and a strip in which chains
+//!   begin or end (at a polygon's turning vertices) is cut further at those heights, so
+//!   that every chain swept spans its whole (sub-)strip: a winding change then holds at
+//!   every height of the sweep, and each entering chain is matched by a leaving one of the
+//!   same height. The only approximation is where edges cross inside a strip.
 //! * Coverage `a` composites `dst = round(dst·(1 − a) + grey·a)` (half up); coverage within
 //!   1e-9 of 0 or 1 is taken as 0 or 1, which rounds to the same value, so the inside of a
 //!   fill is a plain copy of its grey.
@@ -458,14 +460,68 @@ impl FillJob {
                 .windows(2)
                 .all(|w| w[0].x_top <= w[1].x_top && w[0].x_bottom <= w[1].x_bottom);
         if full {
-            self.sweep(sc);
+            self.sweep(&sc.chains, &sc.pieces, &mut sc.acc, &mut sc.touched, 0);
             return;
         }
         let h = 1.0 / STRIPS as f64;
         for k in 0..STRIPS {
             let ys = yr + k as f64 * h;
-            self.chains_in(ys, ys + h, sc);
-            self.sweep(sc);
+            let ye = ys + h;
+            self.chains_in(ys, ye, sc);
+            if sc.chains.iter().all(|c| c.top <= ys && c.bottom >= ye) {
+                self.sweep(&sc.chains, &sc.pieces, &mut sc.acc, &mut sc.touched, 0);
+            } else {
+                self.sweep_split(ys, ye, sc);
+            }
+        }
+    }
+
+    /// Sweeps a strip `ys .. ye` in which some chains begin or end (at a turning vertex of
+    /// their polygon). The winding number a chain changes holds only over the chain's own
+    /// height, so such a strip cannot be swept as one: a chain ending inside it would change
+    /// the inside/outside state (and so the signs of the chains to its right) also at the
+    /// heights it does not reach, and an entering chain and the leaving chain matched with
+    /// it would then have different heights, leaving a sliver of area to the right of both
+    /// across the whole row. So the strip is cut at the chain ends inside it, and each
+    /// sub-strip, in which every chain spans the full height, is swept on its own.
+    fn sweep_split(&self, ys: f64, ye: f64, sc: &mut Scratch) {
+        sc.cuts.clear();
+        sc.cuts.push(ys);
+        sc.cuts.push(ye);
+        for c in &sc.chains {
+            for y in [c.top, c.bottom] {
+                if y > ys && y < ye {
+                    sc.cuts.push(y);
+                }
+            }
+        }
+        sc.cuts.sort_unstable_by(f64::total_cmp);
+        sc.cuts.dedup();
+        for q in 0..sc.cuts.len() - 1 {
+            let (a, b) = (sc.cuts[q], sc.cuts[q + 1]);
+            sc.sub_pieces.clear();
+            for p in &sc.pieces {
+                if p.ya < b && p.yb > a {
+                    let ya = p.ya.max(a);
+                    let yb = p.yb.min(b);
+                    let at = |y: f64| p.xa + (y - p.ya) * (p.xb - p.xa) / (p.yb - p.ya);
+                    sc.sub_pieces.push(Piece {
+                        xa: if ya == p.ya { p.xa } else { at(ya) },
+                        xb: if yb == p.yb { p.xb } else { at(yb) },
+                        ya,
+                        yb,
+                        ..*p
+                    });
+                }
+            }
+            group(&mut sc.sub_pieces, &mut sc.sub_chains);
+            self.sweep(
+                &sc.sub_chains,
+                &sc.sub_pieces,
+                &mut sc.acc,
+                &mut sc.touched,
+                0,
+            );
         }
     }
 
@@ -491,49 +547,22 @@ impl FillJob {
                 });
             }
         }
-        sc.pieces
-            .sort_unstable_by(|a, b| a.chain.cmp(&b.chain).then(a.ya.total_cmp(&b.ya)));
-        sc.chains.clear();
-        let mut i = 0;
-        while i < sc.pieces.len() {
-            let chain = sc.pieces[i].chain;
-            let mut j = i + 1;
-            while j < sc.pieces.len() && sc.pieces[j].chain == chain {
-                j += 1;
-            }
-            let (first, last) = (sc.pieces[i], sc.pieces[j - 1]);
-            let mid = 0.5 * (first.ya + last.yb);
-            let key = sc.pieces[i..j]
-                .iter()
-                .find(|p| p.yb >= mid)
-                .map_or(last.xb, |p| {
-                    p.xa + (mid - p.ya).max(0.0) * (p.xb - p.xa) / (p.yb - p.ya)
-                });
-            // All segments of a chain run the same way.
-            let dir = first.dir;
-            sc.chains.push(Chain {
-                start: i as u32,
-                end: j as u32,
-                key,
-                top: first.ya,
-                bottom: last.yb,
-                x_top: first.xa,
-                x_bottom: last.xb,
-                dir,
-                id: chain,
-            });
-            i = j;
-        }
-        sc.chains
-            .sort_unstable_by(|a, b| a.key.total_cmp(&b.key).then(a.id.cmp(&b.id)));
+        group(&mut sc.pieces, &mut sc.chains);
     }
 
-    /// Sweeps the sorted chains of a strip with the fill rule and accumulates the pieces
-    /// of those where the inside changes, +1 entering and −1 leaving.
-    fn sweep(&self, sc: &mut Scratch) {
+    /// Sweeps the sorted chains of a strip with the fill rule, from the winding number `w`
+    /// on their left, and accumulates the pieces of those where the inside changes, +1
+    /// entering and −1 leaving. Returns the winding number on the right.
+    fn sweep(
+        &self,
+        chains: &[Chain],
+        pieces: &[Piece],
+        acc: &mut [f64],
+        touched: &mut Vec<u32>,
+        mut w: i32,
+    ) -> i32 {
         let wlim = (self.col1 - self.col0) as f64;
-        let mut w = 0;
-        for c in &sc.chains {
+        for c in chains {
             let before = self.inside(w);
             w += c.dir;
             let after = self.inside(w);
@@ -542,18 +571,50 @@ impl FillJob {
                 (true, false) => -1.0,
                 _ => continue,
             };
-            for p in &sc.pieces[c.start as usize..c.end as usize] {
-                add_piece(
-                    &mut sc.acc,
-                    &mut sc.touched,
-                    wlim,
-                    p.xa,
-                    p.xb,
-                    sign * (p.yb - p.ya),
-                );
+            for p in &pieces[c.start as usize..c.end as usize] {
+                add_piece(acc, touched, wlim, p.xa, p.xb, sign * (p.yb - p.ya));
             }
         }
+        w
     }
+}
+
+/// Groups the edge pieces of a strip into their monotone chains (`pieces` is sorted by
+/// chain and top) and sorts the chains by x at their mid-height.
+fn group(pieces: &mut [Piece], chains: &mut Vec<Chain>) {
+    pieces.sort_unstable_by(|a, b| a.chain.cmp(&b.chain).then(a.ya.total_cmp(&b.ya)));
+    chains.clear();
+    let mut i = 0;
+    while i < pieces.len() {
+        let chain = pieces[i].chain;
+        let mut j = i + 1;
+        while j < pieces.len() && pieces[j].chain == chain {
+            j += 1;
+        }
+        let (first, last) = (pieces[i], pieces[j - 1]);
+        let mid = 0.5 * (first.ya + last.yb);
+        let key = pieces[i..j]
+            .iter()
+            .find(|p| p.yb >= mid)
+            .map_or(last.xb, |p| {
+                p.xa + (mid - p.ya).max(0.0) * (p.xb - p.xa) / (p.yb - p.ya)
+            });
+        // All segments of a chain run the same way.
+        let dir = first.dir;
+        chains.push(Chain {
+            start: i as u32,
+            end: j as u32,
+            key,
+            top: first.ya,
+            bottom: last.yb,
+            x_top: first.xa,
+            x_bottom: last.xb,
+            dir,
+            id: chain,
+        });
+        i = j;
+    }
+    chains.sort_unstable_by(|a, b| a.key.total_cmp(&b.key).then(a.id.cmp(&b.id)));
 }
 
 /// An edge piece within one strip, x relative to the fill's first column.
@@ -589,6 +650,11 @@ struct Scratch {
     chains: Vec<Chain>,
     acc: Vec<f64>,
     touched: Vec<u32>,
+    /// [`FillJob::sweep_split`]: the cut heights, and the pieces and chains of one
+    /// sub-strip.
+    cuts: Vec<f64>,
+    sub_pieces: Vec<Piece>,
+    sub_chains: Vec<Chain>,
     tmp_p: Vec<f64>,
     tmp_a: Vec<f64>,
 }
@@ -1863,5 +1929,257 @@ mod tests {
         let el = t.elapsed();
         eprintln!("A4 at 12 px/mm, solid: {el:?}");
         assert!(el.as_secs_f64() < 1.0);
+    }
+
+    /// Brute-force reference of a stroke with butt caps and round joins (pixels): the
+    /// coverage of every pixel from 4 × 4 samples (a sample is inside if it lies on a
+    /// segment body or within `hw` of a joined vertex) and the distance of the pixel's
+    /// centre from the polyline.
+    fn reference(
+        pts: &[[f64; 2]],
+        closed: bool,
+        hw: f64,
+        w: usize,
+        h: usize,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let n = pts.len();
+        let nseg = if closed { n } else { n - 1 };
+        let mut inside = vec![false; w * h * 16];
+        let mut dist = vec![f64::MAX; w * h];
+        let body = |p: [f64; 2], a: [f64; 2], b: [f64; 2]| -> (f64, bool) {
+            let d = sub(b, a);
+            let l2 = d[0] * d[0] + d[1] * d[1];
+            let t = ((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / l2;
+            let tc = t.clamp(0.0, 1.0);
+            let q = add(a, mul(d, tc));
+            let dd = len(sub(p, q));
+            let perp_d = ((p[0] - a[0]) * d[1] - (p[1] - a[1]) * d[0]).abs() / l2.sqrt();
+            (dd, (0.0..=1.0).contains(&t) && perp_d <= hw)
+        };
+        // The round join at the vertex between segments `s0` and `s1` (indices mod n): the
+        // sector of radius `hw` between the two segments' ends on the outer side.
+        let in_join = |p: [f64; 2], s0: usize, s1: usize| -> bool {
+            let (s0, s1) = (s0 % n, s1 % n);
+            let v = pts[s1];
+            let d0 = sub(v, pts[s0]);
+            let d1 = sub(pts[(s1 + 1) % n], v);
+            let q = sub(p, v);
+            len(q) <= hw && q[0] * d0[0] + q[1] * d0[1] >= 0.0 && q[0] * d1[0] + q[1] * d1[1] <= 0.0
+        };
+        for i in 0..nseg {
+            let (a, b) = (pts[i], pts[(i + 1) % n]);
+            let joined_a = closed || i > 0;
+            let joined_b = closed || i + 1 < nseg;
+            let m = hw + 2.0;
+            let c0 = (a[0].min(b[0]) - m).floor().max(0.0) as usize;
+            let c1 = ((a[0].max(b[0]) + m).ceil().max(0.0) as usize).min(w);
+            let r0 = (a[1].min(b[1]) - m).floor().max(0.0) as usize;
+            let r1 = ((a[1].max(b[1]) + m).ceil().max(0.0) as usize).min(h);
+            for r in r0..r1 {
+                for c in c0..c1 {
+                    let (d, _) = body([c as f64 + 0.5, r as f64 + 0.5], a, b);
+                    dist[r * w + c] = dist[r * w + c].min(d);
+                    for s in 0..16 {
+                        let p = [
+                            c as f64 + (s % 4) as f64 * 0.25 + 0.125,
+                            r as f64 + (s / 4) as f64 * 0.25 + 0.125,
+                        ];
+                        let (_, on_body) = body(p, a, b);
+                        let on_join = (joined_a && in_join(p, i + n - 1, i))
+                            || (joined_b && in_join(p, i, i + 1));
+                        if on_body || on_join {
+                            inside[(r * w + c) * 16 + s] = true;
+                        }
+                    }
+                }
+            }
+        }
+        let cover = inside
+            .chunks(16)
+            .map(|c| c.iter().filter(|&&b| b).count() as f64 / 16.0)
+            .collect();
+        (cover, dist)
+    }
+
+    /// Strokes `pts_mm` (butt caps, round joins, `dash` if not empty) on a page and checks
+    /// it against [`reference`]: nothing farther than `hw + 1` px from the polyline is
+    /// darker than 250, no pixel differs from the reference by more than `tol` coverage,
+    /// and (undashed) the ink is `width × length` within 2 %.
+    fn check_stroke(pts_mm: &[[f64; 2]], closed: bool, page_mm: [f64; 2], width: f64, k: f64) {
+        let mut page = Page::new(page_mm[0], page_mm[1]);
+        let sp = if closed {
+            SubPath::closed(pts_mm.to_vec())
+        } else {
+            SubPath::open(pts_mm.to_vec())
+        };
+        page.path(vec![sp], None, Some(Stroke::solid(width)));
+        let r = rasterize(&page, k).unwrap();
+        let (w, h) = (r.width as usize, r.height as usize);
+        let pts: Vec<[f64; 2]> = pts_mm.iter().map(|p| mul(*p, k)).collect();
+        let hw = 0.5 * width * k;
+        let (cover, dist) = reference(&pts, closed, hw, w, h);
+        let mut far = Vec::new();
+        let mut worst = (0.0f64, 0, 0);
+        for row in 0..h {
+            for col in 0..w {
+                let v = r.grey[row * w + col];
+                if dist[row * w + col] > hw + 1.0 && v < 250 {
+                    far.push((col, row, v));
+                }
+                let got = f64::from(255 - v) / 255.0;
+                let e = (got - cover[row * w + col]).abs();
+                if e > worst.0 {
+                    worst = (e, col, row);
+                }
+            }
+        }
+        assert!(
+            far.is_empty(),
+            "{} far dark pixels, e.g. {:?}",
+            far.len(),
+            &far[..far.len().min(12)]
+        );
+        assert!(
+            worst.0 < 0.2,
+            "coverage off by {:.3} at {:?}",
+            worst.0,
+            (worst.1, worst.2)
+        );
+        let nseg = if closed { pts.len() } else { pts.len() - 1 };
+        let length: f64 = (0..nseg)
+            .map(|i| len(sub(pts[(i + 1) % pts.len()], pts[i])))
+            .sum();
+        let got = dark(&r);
+        let want = 2.0 * hw * length;
+        assert!((got / want - 1.0).abs() < 0.02, "ink {got} vs {want} px²");
+        let refd: f64 = cover.iter().sum();
+        assert!(
+            (got / refd - 1.0).abs() < 0.01,
+            "ink {got} vs reference {refd} px²"
+        );
+    }
+
+    /// The wall section of a vessel (`testdata/section-poly.json`, 588 points 0.2 … 0.26
+    /// mm apart): outer wall, lip, inner wall, floor, closed along the axis.
+    fn section_points() -> Vec<[f64; 2]> {
+        let text = include_str!("testdata/section-poly.json");
+        let v: Vec<[f64; 2]> = serde_json::from_str(text).unwrap();
+        assert_eq!(v.len(), 588);
+        v
+    }
+
+    #[test]
+    fn long_closed_stroke_has_no_streaks() {
+        check_stroke(&section_points(), true, [30.0, 62.0], 0.25, 12.0);
+    }
+
+    /// A synthetic wall section: an S-shaped outer wall, a rounded lip, the inner wall 5 mm
+    /// inside, a floor, closed along the vertical axis at x = 27.58; points ≈ 0.23 mm apart.
+    fn synthetic_section() -> Vec<[f64; 2]> {
+        let axis = 27.58;
+        // The outer wall from the lip (top) down to the foot, as x(y).
+        let outer = |y: f64| {
+            2.5 + 3.0 * (std::f64::consts::PI * (y - 2.5) / 28.0).sin().abs() * 0.6
+                + 0.08 * (y - 2.5)
+        };
+        let mut curve: Vec<[f64; 2]> = Vec::new();
+        // Axis bottom → foot → outer wall up (dense sampling, resampled below).
+        let mut raw: Vec<[f64; 2]> = Vec::new();
+        let n = 4000;
+        for i in 0..=n {
+            raw.push([axis - (axis - outer(59.3)) * i as f64 / n as f64, 59.3]);
+        }
+        for i in 0..=n {
+            let y = 59.3 - (59.3 - 2.5) * i as f64 / n as f64;
+            raw.push([outer(y), y]);
+        }
+        // The rounded lip: a half circle of radius 2.5 over to the inner wall.
+        for i in 0..=n {
+            let a = std::f64::consts::PI * (1.0 - i as f64 / n as f64);
+            raw.push([outer(2.5) + 2.5 + 2.5 * a.cos(), 2.5 - 2.5 * a.sin()]);
+        }
+        // The inner wall 5 mm inside, down to the floor at y = 54.3, then to the axis.
+        for i in 0..=n {
+            let y = 2.5 + (54.3 - 2.5) * i as f64 / n as f64;
+            raw.push([outer(y) + 5.0, y]);
+        }
+        for i in 0..=n {
+            let x0 = outer(54.3) + 5.0;
+            raw.push([x0 + (axis - x0) * i as f64 / n as f64, 54.3]);
+        }
+        // Resample with steps alternating 0.2 … 0.26 mm.
+        let mut acc = 0.0;
+        let mut step = 0.2;
+        curve.push(raw[0]);
+        for w in raw.windows(2) {
+            acc += len(sub(w[1], w[0]));
+            if acc >= step {
+                curve.push(w[1]);
+                acc = 0.0;
+                step = 0.2 + 0.06 * ((curve.len() * 7) % 11) as f64 / 10.0;
+            }
+        }
+        curve
+    }
+
+    #[test]
+    fn synthetic_closed_section_has_no_streaks() {
+        let pts = synthetic_section();
+        assert!((500..800).contains(&pts.len()), "{}", pts.len());
+        check_stroke(&pts, true, [30.0, 62.0], 0.25, 12.0);
+    }
+
+    #[test]
+    fn open_polylines_match_reference() {
+        // 300 points of a wavy open line, steps ≈ 0.2 mm, at a few widths.
+        let pts: Vec<[f64; 2]> = (0..300)
+            .map(|i| {
+                let t = i as f64 * 0.2;
+                [
+                    3.0 + t * 0.9,
+                    20.0 + 8.0 * (t / 7.0).sin() + 0.3 * (t * 1.3).cos(),
+                ]
+            })
+            .collect();
+        for width in [0.25, 0.35, 1.0] {
+            check_stroke(&pts, false, [60.0, 40.0], width, 12.0);
+        }
+        // And the section as an open line.
+        check_stroke(&section_points(), false, [30.0, 62.0], 0.25, 12.0);
+    }
+
+    #[test]
+    fn dash_dot_vertical_line_matches_reference() {
+        let mut page = Page::new(20.0, 80.0);
+        let pattern = [6.0, 1.2, 0.6, 1.2];
+        page.line([10.03, 5.0], [10.03, 75.0], Stroke::dashed(0.25, &pattern));
+        let k = 12.0;
+        let r = rasterize(&page, k).unwrap();
+        let (w, h) = (r.width as usize, r.height as usize);
+        // Expected: the dashes along y (butt caps), each a 0.25 mm wide bar.
+        let mut dashes = Vec::new();
+        let (mut y, mut i) = (5.0, 0);
+        while y < 75.0 {
+            let e = (y + pattern[i % 4]).min(75.0);
+            if i % 2 == 0 {
+                dashes.push([y * k, e * k]);
+            }
+            y = e;
+            i += 1;
+        }
+        let (x0, x1) = ((10.03 - 0.125) * k, (10.03 + 0.125) * k);
+        let mut worst = 0.0f64;
+        for row in 0..h {
+            for col in 0..w {
+                let cx = (x1.min(col as f64 + 1.0) - x0.max(col as f64)).max(0.0);
+                let cy: f64 = dashes
+                    .iter()
+                    .map(|d| (d[1].min(row as f64 + 1.0) - d[0].max(row as f64)).max(0.0))
+                    .sum();
+                let got = f64::from(255 - r.grey[row * w + col]) / 255.0;
+                worst = worst.max((got - cx * cy).abs());
+            }
+        }
+        assert!(worst <= 1.0 / 255.0, "{worst}");
     }
 }
