@@ -172,8 +172,21 @@ fn tui_in_tmux_open_search_help_quit() {
     s.literal("whorl");
     s.wait_for("the search line", 10, |p| p.contains("whorl"));
     s.keys(&["Enter"]);
+    // wait for the whole frame: the count in the title bar can be drawn before the list rows
+    // are repainted
+    let others: Vec<String> = invs
+        .iter()
+        .filter(|i| **i != whorl.meta.inventory_no)
+        .map(|i| i.to_string())
+        .collect();
     let screen = s.wait_for("the filtered list", 10, |p| {
         p.contains(&format!("1 of {}", invs.len()))
+            && !p.contains("Enter apply")
+            && !others.iter().any(|o| {
+                p.lines()
+                    .skip(2)
+                    .any(|l| l.starts_with('┃') && l.contains(&format!(" {o} ")))
+            })
     });
     assert!(screen.contains(&whorl.meta.inventory_no), "{screen}");
     for other in invs.iter().filter(|i| **i != whorl.meta.inventory_no) {
