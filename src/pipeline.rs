@@ -344,15 +344,7 @@ pub fn render_find(
         software_version: crate::VERSION.into(),
         input_sha256: scan.sha256.clone(),
     };
-    let stored = archive.transaction(|tx| {
-        record_figure(tx, find_id, &record)?;
-        record_job(tx, find_id, RENDER_KIND, "done", None)?;
-        Ok::<_, CatalogueError>(())
-    });
-    if let Err(e) = stored {
-        let _ = std::fs::remove_file(&abs);
-        return Err(e.into());
-    }
+    record_written_figure(archive, find_id, &abs, &record)?;
     Ok(RenderedFind {
         file,
         path: abs,
@@ -364,6 +356,26 @@ pub fn render_find(
         data,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// Record a figure file already written at `abs` (its row and a done job of the figure's kind,
+/// in one transaction); the file is removed again when the catalogue cannot record it, so no
+/// file is left without its row.
+pub fn record_written_figure(
+    archive: &mut Archive,
+    find_id: i64,
+    abs: &Path,
+    record: &NewFigure,
+) -> Result<(), CatalogueError> {
+    let stored = archive.transaction(|tx| {
+        record_figure(tx, find_id, record)?;
+        record_job(tx, find_id, &record.kind, "done", None)?;
+        Ok::<_, CatalogueError>(())
+    });
+    if stored.is_err() {
+        let _ = std::fs::remove_file(abs);
+    }
+    stored
 }
 
 /// What is recorded with a figure: the method, the exact parameters, the frame it was drawn

@@ -12,8 +12,7 @@ use std::path::{Path, PathBuf};
 use serde_json::{Value, json};
 
 use crate::catalogue::{
-    Archive, CatalogueError, NewFigure, NewProfile, record_figure, record_job,
-    replace_derived_profile,
+    Archive, CatalogueError, NewFigure, NewProfile, record_job, replace_derived_profile,
 };
 use crate::mesh::Units;
 use crate::mesh::io::{self as meshio, LoadError, LoadOptions};
@@ -1058,15 +1057,7 @@ pub fn store_figure(
         software_version: crate::VERSION.into(),
         input_sha256: subject.input_sha256.clone(),
     };
-    let stored = archive.transaction(|tx| {
-        record_figure(tx, find_id, &record)?;
-        record_job(tx, find_id, kind, "done", None)?;
-        Ok::<_, CatalogueError>(())
-    });
-    if let Err(e) = stored {
-        let _ = std::fs::remove_file(&abs);
-        return Err(e.into());
-    }
+    pipeline::record_written_figure(archive, find_id, &abs, &record)?;
     Ok(Some(StoredFigure {
         file,
         path: abs,

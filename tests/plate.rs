@@ -3,7 +3,7 @@
 //! sections, unrollings, and the CLI's plates of the sample archive and the real vessels.
 
 mod common;
-use common::{ok_json, read_png, repo, run, sample_archive, shared_data};
+use common::{ok_json, read_png, repo, run, sample_archive, seg_dist, shared_data};
 
 use std::path::Path;
 
@@ -15,17 +15,6 @@ use sherd::render::figure::{RenderCache, RenderParams};
 use sherd::render::scene::{Scene, UpAxis};
 use sherd::synth::{self, VesselSpec};
 use sherd::vessel::analyze::{AnalysisParams, analyze_prepared};
-
-fn seg_dist(p: DVec2, a: DVec2, b: DVec2) -> f64 {
-    let d = b - a;
-    let l2 = d.length_squared();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(d) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + d * t - p).length()
-}
 
 /// Distance from `p` to the closed polygon `poly`.
 fn polygon_dist(p: DVec2, poly: &[[f64; 2]]) -> f64 {

@@ -2,6 +2,9 @@
 //!
 //! `cargo test --test profile -- --nocapture` prints the accuracy report.
 
+mod common;
+use common::seg_dist;
+
 use std::path::Path;
 
 use glam::{DMat3, DVec2, DVec3};
@@ -44,17 +47,6 @@ fn truth_frame(t: &Truth) -> Frame {
         axis: DVec3::from_array(t.axis_direction).normalize(),
         x: (rot * DVec3::X).normalize(),
     }
-}
-
-fn seg_dist(p: DVec2, a: DVec2, b: DVec2) -> f64 {
-    let d = b - a;
-    let l2 = d.length_squared();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(d) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + d * t - p).length()
 }
 
 fn poly_dist(p: DVec2, poly: &[DVec2]) -> f64 {

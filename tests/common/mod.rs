@@ -87,3 +87,15 @@ pub fn read_png(path: &Path) -> (Vec<u8>, u32, u32, Option<u32>, png::ColorType)
     buf.truncate(info.buffer_size());
     (buf, info.width, info.height, ppm, info.color_type)
 }
+
+/// Distance from `p` to the segment `a`–`b`.
+pub fn seg_dist(p: glam::DVec2, a: glam::DVec2, b: glam::DVec2) -> f64 {
+    let d = b - a;
+    let l2 = d.length_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(d) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + d * t - p).length()
+}
