@@ -44,6 +44,18 @@ fn subject(
     Ok((s, Some(archive)))
 }
 
+/// A scan file as target needs an output file (a find's goes under `figures/`), and the output
+/// must not overwrite the input or land among an archive's originals.
+fn file_needs_output(target: &str, output: Option<&Path>, which: &str) -> Result<()> {
+    if Path::new(target).is_file() {
+        let Some(o) = output else {
+            bail!("{target}: give the output file with {which}");
+        };
+        guard_output(Path::new(target), o)?;
+    }
+    Ok(())
+}
+
 fn parse_up(up: Option<&str>) -> Result<Option<UpAxis>> {
     up.map(|u| UpAxis::parse(u).with_context(|| format!("--up {u:?}: use x, y, z, -x, -y or -z")))
         .transpose()
@@ -140,12 +152,11 @@ pub fn plate(archive_dir: &Path, args: &PlateArgs) -> Result<ExitCode> {
         Some(o) => page_format(o)?,
         None => PageFormat::Png,
     };
-    if Path::new(target).is_file() {
-        let Some(o) = &args.output else {
-            bail!("{target}: give the output file with -o OUT.png, OUT.svg or OUT.pdf");
-        };
-        guard_output(Path::new(target), o)?;
-    }
+    file_needs_output(
+        target,
+        args.output.as_deref(),
+        "-o OUT.png, OUT.svg or OUT.pdf",
+    )?;
     let (subject, archive) = subject(archive_dir, target, args.units.as_deref(), up)?;
     let out = publish::plate_of(&subject, &req)?;
     let data = encode_page(&out.page, format, px).with_context(|| subject.source.clone())?;
@@ -330,15 +341,11 @@ pub fn section(archive_dir: &Path, args: &SectionArgs) -> Result<ExitCode> {
         Some(o) => page_format(o)?,
         None => PageFormat::Png,
     };
-    if Path::new(&args.target).is_file() {
-        let Some(o) = &args.output else {
-            bail!(
-                "{}: give the output file with -o OUT.png, OUT.svg or OUT.pdf",
-                args.target
-            );
-        };
-        guard_output(Path::new(&args.target), o)?;
-    }
+    file_needs_output(
+        &args.target,
+        args.output.as_deref(),
+        "-o OUT.png, OUT.svg or OUT.pdf",
+    )?;
     let up = parse_up(args.up.as_deref())?;
     let (subject, archive) = subject(archive_dir, &args.target, args.units.as_deref(), up)?;
     let up_vec = match &subject.scene.frame {
@@ -455,15 +462,11 @@ pub fn unroll(archive_dir: &Path, args: &UnrollArgs) -> Result<ExitCode> {
             .with_context(|| format!("{}: the output must end in .png or .svg", o.display()))?,
         None => Format::Png,
     };
-    if Path::new(&args.target).is_file() {
-        let Some(o) = &args.output else {
-            bail!(
-                "{}: give the output file with -o OUT.png or -o OUT.svg",
-                args.target
-            );
-        };
-        guard_output(Path::new(&args.target), o)?;
-    }
+    file_needs_output(
+        &args.target,
+        args.output.as_deref(),
+        "-o OUT.png or -o OUT.svg",
+    )?;
     let (subject, archive) = subject(archive_dir, &args.target, args.units.as_deref(), None)?;
     let out = publish::unroll_of(&subject, &params, &style, args.distortion_map.is_some())?;
     let data = sherd::render::figure::encode(&out.figure, &out.params, format, &out.provenance)

@@ -306,6 +306,26 @@ pub fn scale_bar(page: &mut Page, x: f64, y: f64, object_mm: f64, d: f64, px: f6
     }
 }
 
+/// [`scale_bar`] with the scale stated beside it (`Scale 1:N` and `what`, if any).
+fn labelled_scale_bar(
+    page: &mut Page,
+    at: [f64; 2],
+    object_mm: f64,
+    d: f64,
+    px: f64,
+    what: &str,
+) -> ScaleBar {
+    let bar = scale_bar(page, at[0], at[1], object_mm, d, px);
+    page.text(
+        at[0] + bar.paper_length_mm + 12.0,
+        at[1] + 2.5,
+        3.0,
+        &format!("Scale {}{what}", fmt_denominator(d)),
+        Anchor::Start,
+    );
+    bar
+}
+
 /// The longest round object length whose bar at `1:d` fits `max_paper_mm`.
 fn bar_length(d: f64, max_paper_mm: f64) -> f64 {
     let mut best = 10.0;
@@ -532,14 +552,7 @@ pub fn find_plate(
     let mut y = snap(bottom + 2.0, px);
     // scale bar of the plate
     let bl = bar_length(d, 60.0);
-    let bar = scale_bar(&mut page, x0, y, bl, d, px);
-    page.text(
-        x0 + bar.paper_length_mm + 12.0,
-        y + 2.5,
-        3.0,
-        &format!("Scale {}", fmt_denominator(d)),
-        Anchor::Start,
-    );
+    let bar = labelled_scale_bar(&mut page, [x0, y], bl, d, px, "");
     info.scale_bars.push(bar);
     y += bar_h;
     // the unrolling
@@ -568,13 +581,13 @@ pub fn find_plate(
             page.text(ux, uy + ih + 3.5, CAPTION_MM, &cap, Anchor::Start);
             y = uy + ih + 5.0;
             if ud != d {
-                let ub = scale_bar(&mut page, x0, y, bar_length(ud, 60.0), ud, px);
-                page.text(
-                    x0 + ub.paper_length_mm + 12.0,
-                    y + 2.5,
-                    3.0,
-                    &format!("Scale {} (unrolling)", fmt_denominator(ud)),
-                    Anchor::Start,
+                let ub = labelled_scale_bar(
+                    &mut page,
+                    [x0, y],
+                    bar_length(ud, 60.0),
+                    ud,
+                    px,
+                    " (unrolling)",
                 );
                 info.scale_bars.push(ub);
                 y += bar_h;
@@ -663,14 +676,7 @@ pub fn drawing_page(
     let top = snap(pad + 7.0, px);
     page.place(&dw.page, snap(pad, px), top);
     let by = top + dw.page.height_mm + 3.0;
-    let bar = scale_bar(&mut page, pad, by, bl, d, px);
-    page.text(
-        pad + bar.paper_length_mm + 10.0,
-        by + 2.5,
-        3.0,
-        &format!("Scale {}", fmt_denominator(d)),
-        Anchor::Start,
-    );
+    let bar = labelled_scale_bar(&mut page, [pad, by], bl, d, px, "");
     let info = PlateInfo {
         denominator: d,
         scale_bars: vec![bar],
@@ -753,14 +759,7 @@ pub fn catalogue_plates(
             }
         }
         let by = ph - m - 10.0;
-        let bar = scale_bar(&mut page, m, by, bar_length(d, 60.0), d, px);
-        page.text(
-            m + bar.paper_length_mm + 12.0,
-            by + 2.5,
-            3.0,
-            &format!("Scale {}", fmt_denominator(d)),
-            Anchor::Start,
-        );
+        let bar = labelled_scale_bar(&mut page, [m, by], bar_length(d, 60.0), d, px, "");
         page.text(
             pw - m,
             by + 2.5,
