@@ -69,6 +69,11 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         } => curvature(&file, scale_mm, units.as_deref(), &output, out.json),
         Command::Render(args) => render(&archive_dir, &args),
         Command::Plate(args) => crate::publish_cmd::plate(&archive_dir, &args),
+        Command::ImportProfile(args) => crate::similar_cmd::import_profile(&archive_dir, &args),
+        Command::Similar(args) => crate::similar_cmd::similar(&archive_dir, &args),
+        Command::Classify(args) => crate::similar_cmd::classify(&archive_dir, &args),
+        Command::Cluster(args) => crate::similar_cmd::cluster(&archive_dir, &args),
+        Command::Type { action } => crate::similar_cmd::type_cmd(&archive_dir, &action),
         Command::Section(args) => crate::publish_cmd::section(&archive_dir, &args),
         Command::Unroll(args) => crate::publish_cmd::unroll(&archive_dir, &args),
         Command::Profile(args) => crate::publish_cmd::profile(&archive_dir, &args),
@@ -291,14 +296,15 @@ fn list(
         .unwrap_or(0)
         .max(13);
     println!(
-        "{:<w_inv$}  {:<16}  {:<22}  {:<24}  {:>9}  {:<9}",
-        "inventory no.", "object type", "site", "period", "triangles", "state"
+        "{:<w_inv$}  {:<16}  {:<14}  {:<22}  {:<24}  {:>9}  {:<9}",
+        "inventory no.", "object type", "type", "site", "period", "triangles", "state"
     );
     for r in &rows {
         println!(
-            "{:<w_inv$}  {:<16}  {:<22}  {:<24}  {:>9}  {:<9}{}",
+            "{:<w_inv$}  {:<16}  {:<14}  {:<22}  {:<24}  {:>9}  {:<9}{}",
             r.inventory_no,
             clip(r.object_type.as_deref().unwrap_or("-"), 16),
+            clip(r.type_name.as_deref().unwrap_or("-"), 14),
             clip(r.site.as_deref().unwrap_or("-"), 22),
             clip(r.period.as_deref().unwrap_or("-"), 24),
             r.triangles.map_or("-".to_string(), |t| t.to_string()),
@@ -346,6 +352,9 @@ fn detail_json(d: &FindDetail) -> Value {
         "description": d.meta.description,
         "attributes": attrs,
         "type": d.type_name,
+        "type_assignment": d.assignment,
+        "similar": d.similar,
+        "drawings": d.drawings,
         "state": d.state,
         "created_at": d.created_at,
         "updated_at": d.updated_at,
@@ -395,7 +404,43 @@ fn show(archive_dir: &Path, key: &str, json: bool) -> Result<ExitCode> {
     field("period", &m.period);
     field("material", &m.material);
     field("object type", &m.object_type);
-    field("type", &d.type_name);
+    match &d.assignment {
+        Some(a) if a.is_reference => {
+            println!("  {:<12} {} (reference, {})", "type", a.type_name, a.method)
+        }
+        Some(a) => println!(
+            "  {:<12} {} (confidence {}, distance {} to {}; {}, sherd {}, {}){}",
+            "type",
+            a.type_name,
+            a.confidence.map_or("-".into(), |c| format!("{c:.2}")),
+            a.distance.map_or("-".into(), |v| format!("{v:.4}")),
+            a.reference_inventory_no.as_deref().unwrap_or("-"),
+            a.method,
+            a.software_version,
+            a.created_at,
+            {
+                let next: Vec<String> = a
+                    .candidates
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .filter_map(|c| {
+                        Some(format!(
+                            "{} ({:.3})",
+                            c["type"].as_str()?,
+                            c["distance"].as_f64()?
+                        ))
+                    })
+                    .collect();
+                if next.is_empty() {
+                    String::new()
+                } else {
+                    format!("; next: {}", next.join(", "))
+                }
+            }
+        ),
+        None => field("type", &None),
+    }
     field("description", &m.description);
     for (k, v) in &m.attributes {
         println!("  {k:<12} {v}");
@@ -472,6 +517,37 @@ fn show(archive_dir: &Path, key: &str, json: bool) -> Result<ExitCode> {
                 None => println!("  flag {code}: {reason}"),
             }
         }
+    }
+    for dr in &d.drawings {
+        println!("drawing {} ({})", dr.original_name, dr.file);
+        println!(
+            "  scale        {}",
+            dr.mm_per_unit
+                .map_or("none (no absolute scale)".to_string(), |m| format!(
+                    "{m} mm per unit"
+                ))
+        );
+        println!(
+            "  axis         {} (section on the {})",
+            dr.axis.replace('_', " "),
+            dr.side
+        );
+        println!("  sha256       {}", dr.sha256);
+        println!("  imported     {}", dr.imported_at);
+    }
+    let mut method = "";
+    for s in &d.similar {
+        if s.method != method {
+            method = &s.method;
+            println!(
+                "most similar ({} distance, sherd {}, {})",
+                s.method, s.software_version, s.created_at
+            );
+        }
+        println!(
+            "  {:>2}. {:<20} {:.4}",
+            s.rank, s.other_inventory_no, s.distance
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -16,12 +16,14 @@
 //! - [`tui`]: the terminal user interface.
 
 pub mod catalogue;
+pub mod classify;
 pub mod import;
 pub mod mesh;
 pub mod pipeline;
 pub mod plate;
 pub mod publish;
 pub mod render;
+pub mod similar;
 pub mod synth;
 pub mod tui;
 pub mod vessel;

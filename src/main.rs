@@ -2,6 +2,7 @@
 
 mod commands;
 mod publish_cmd;
+mod similar_cmd;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -168,6 +169,32 @@ pub enum Command {
     /// (--thickness-mm), or interpolated from caliper readings (--caliper Z:T,...; stored
     /// with the find, editable by giving them again, --clear-calipers removes them).
     Profile(ProfileArgs),
+    /// Import profile drawings (SVG) as finds without a scan, e.g. a type's reference drawing
+    /// from a publication, so drawings and scans are compared in one space.
+    ///
+    /// The section (the largest closed outline; paths, polylines, polygons, with transforms)
+    /// may be drawn on either side of the axis; the axis is a vertical line in the drawing,
+    /// the floor's cut at the centre, given with --axis-x, or else unknown (then only the
+    /// shape is compared, not radii). The scale comes from the file's physical units (mm, cm,
+    /// in, pt) or --scale-mm-per-unit; without either the drawing has no absolute scale. The
+    /// inventory number is the file name without extension unless given. The original is
+    /// copied to drawings/ and never modified.
+    ImportProfile(ImportProfileArgs),
+    /// The finds most similar to one find by their profiles, with the distance and where
+    /// along the profile they differ most; stored with the method and its parameters.
+    Similar(SimilarArgs),
+    /// Assign finds to the type of their nearest reference find, with a confidence (the
+    /// distance margin to the next type) and the next best types; stored in the catalogue.
+    Classify(ClassifyArgs),
+    /// Group the measured finds into types by hierarchical clustering of their profiles
+    /// (Ward or average linkage), cut at a height or into a number of types. The types made
+    /// replace the previous clustering's; user types and their references are kept.
+    Cluster(ClusterArgs),
+    /// List, define (from reference finds), rename or remove types.
+    Type {
+        #[command(subcommand)]
+        action: TypeAction,
+    },
     /// Check every imported original against its recorded sha256.
     Verify {
         #[command(flatten)]
@@ -408,6 +435,122 @@ pub struct ProfileArgs {
     pub units: Option<String>,
     #[command(flatten)]
     pub out: Output,
+}
+
+/// Options of `sherd import-profile`.
+#[derive(Debug, Args, Clone)]
+pub struct ImportProfileArgs {
+    /// SVG profile drawings.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Make the imported finds references of this type (created if missing).
+    #[arg(long = "type", value_name = "TYPE")]
+    pub type_name: Option<String>,
+    /// Millimetres per SVG user unit (overrides the file's units).
+    #[arg(long, value_name = "S")]
+    pub scale_mm_per_unit: Option<f64>,
+    /// Inventory number (one file only; default: the file name without extension).
+    #[arg(long, value_name = "NO")]
+    pub inventory_no: Option<String>,
+    /// Position of the axis in SVG user units (after transforms), when the drawing has none.
+    #[arg(long, value_name = "X")]
+    pub axis_x: Option<f64>,
+    /// The side of the axis the section is drawn on (left, right), when it cannot be told.
+    #[arg(long, value_name = "SIDE")]
+    pub side: Option<String>,
+    /// The drawing's top is a break, not the rim (a body or base sherd).
+    #[arg(long)]
+    pub no_rim: bool,
+    #[command(flatten)]
+    pub out: Output,
+}
+
+/// Distance options shared by `similar`, `classify` and `cluster`.
+#[derive(Debug, Args, Clone)]
+pub struct DistanceArgs {
+    /// Distance: profile (weighted RMS of radius, tangent and curvature along the outer wall,
+    /// rim-aligned) or diameter (CeraMatch's diameter distance).
+    #[arg(long, default_value = "profile")]
+    pub method: String,
+    /// Compare at true size (size differences count) instead of in rim radii.
+    #[arg(long)]
+    pub absolute: bool,
+    /// Weights of the profile distance: radius, tangent, curvature (e.g. 1,0.25,0.002).
+    #[arg(long, value_name = "WR,WT,WK")]
+    pub weights: Option<String>,
+}
+
+/// Options of `sherd similar`.
+#[derive(Debug, Args, Clone)]
+pub struct SimilarArgs {
+    /// The find's id or inventory number.
+    pub find: String,
+    /// How many similar finds to list.
+    #[arg(long, default_value_t = 10)]
+    pub top: usize,
+    #[command(flatten)]
+    pub distance: DistanceArgs,
+    #[command(flatten)]
+    pub out: Output,
+}
+
+/// Options of `sherd classify`.
+#[derive(Debug, Args, Clone)]
+pub struct ClassifyArgs {
+    /// Ids or inventory numbers of the finds.
+    pub finds: Vec<String>,
+    /// Classify every find of the archive.
+    #[arg(long, conflicts_with = "finds")]
+    pub all: bool,
+    #[command(flatten)]
+    pub distance: DistanceArgs,
+    #[command(flatten)]
+    pub out: Output,
+}
+
+/// Options of `sherd cluster`.
+#[derive(Debug, Args, Clone)]
+pub struct ClusterArgs {
+    /// Ids or inventory numbers of the finds (default: every described find).
+    pub finds: Vec<String>,
+    /// Linkage: ward or average.
+    #[arg(long, default_value = "ward")]
+    pub linkage: String,
+    /// Cut the dendrogram at this height (a distance).
+    #[arg(long, value_name = "D", conflicts_with = "types")]
+    pub cut: Option<f64>,
+    /// Cut into this many types (default: at the largest gap between merge heights).
+    #[arg(long, value_name = "K")]
+    pub types: Option<usize>,
+    /// Names of the types made: PREFIX01, PREFIX02, ...
+    #[arg(long, default_value = "cluster-")]
+    pub prefix: String,
+    #[command(flatten)]
+    pub distance: DistanceArgs,
+    #[command(flatten)]
+    pub out: Output,
+}
+
+/// `sherd type` actions.
+#[derive(Debug, Subcommand, Clone)]
+pub enum TypeAction {
+    /// List the types with their references and members.
+    List {
+        #[command(flatten)]
+        out: Output,
+    },
+    /// Make finds references of a user type (created if missing).
+    Add {
+        /// The type's name.
+        name: String,
+        /// Ids or inventory numbers of the reference finds.
+        #[arg(required = true)]
+        finds: Vec<String>,
+    },
+    /// Rename a type.
+    Rename { old: String, new: String },
+    /// Remove a type and its assignments.
+    Remove { name: String },
 }
 
 /// Output options shared by the reporting commands.

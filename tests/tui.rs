@@ -1,6 +1,9 @@
 //! The TUI's screens, rendered with ratatui's `TestBackend` from small archives built with the
-//! catalogue's public API, and the keypress cost on a 100k-find archive.
+//! catalogue's public API, the keypress cost on a 100k-find archive, and the real binary
+//! driven in tmux on the sample archive.
 
+use std::path::Path;
+use std::process::Command;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -9,10 +12,15 @@ use ratatui::backend::TestBackend;
 use ratatui::buffer::Buffer;
 use ratatui::crossterm::event::{Event, KeyCode, KeyEvent, KeyModifiers};
 use ratatui::style::{Color, Modifier};
+use serde_json::json;
 use sherd::catalogue::{
-    Archive, CatalogueError, FindMeta, NewScan, SortKey, insert_scan, upsert_find,
+    Archive, CatalogueError, FindMeta, NewAssignment, NewDrawing, NewScan, NewSimilar, SortKey,
+    ensure_type, insert_drawing, insert_scan, replace_similar, set_assignment, upsert_find,
 };
-use sherd::tui::{self, App, Focus, TuiOptions, update, view};
+use sherd::similar::Term;
+use sherd::tui::{
+    self, Action, App, Differs, Focus, Mode, SimilarHit, SimilarResult, TuiOptions, update, view,
+};
 
 fn new_scan(seed: u64, faces: u64, units_guessed: bool, watertight: bool) -> NewScan {
     let mut warnings = Vec::new();
@@ -181,10 +189,13 @@ fn list_and_detail_at_80x24() {
     for inv in ["TR-2023-0001", "TR-2023-0002", "UR-1931-0417"] {
         in_list(&buf, inv);
     }
-    assert!(text.contains("152k"));
-    assert!(text.contains("1.5M"));
+    // At 80 columns the list has the assigned type's column, not the triangles'.
+    assert!(lines(&buf)[2].contains("Obj."), "{text}");
+    assert!(lines(&buf)[2].contains("Type"), "{text}");
+    assert!(!text.contains("152k"));
     assert!(lines(&buf)[23].contains("? help"));
     assert!(lines(&buf)[23].contains("/ search"));
+    assert!(lines(&buf)[23].contains("s similar"));
 
     // The selected row is highlighted over the list's width, the others are not.
     let (x, y) = in_list(&buf, "TR-2023-0001");
@@ -219,7 +230,7 @@ fn list_and_detail_at_80x24() {
     assert!(buf[(gx, gy)].modifier.contains(Modifier::BOLD));
     // The long site is cut with an ellipsis in the list.
     assert!(
-        text.contains("UR-1931-0417 lamp   Ur, R… Earl…    — —"),
+        text.contains("UR-1931-0417 lamp        Ur, R… Earl… —"),
         "{text}"
     );
     // The detail is longer than the pane: a position indicator shows it scrolls.
@@ -235,6 +246,9 @@ fn wide_terminal_shows_everything() {
     println!("{text}");
     for s in [
         "Inventory▲",
+        "Tris",
+        "152k",
+        "1.5M",
         "Late Bronze Age",
         "imported",
         "no scan",
@@ -395,11 +409,11 @@ fn help_overlay_lists_the_real_keys() {
 fn sort_is_shown_in_header_and_status() {
     let (_d, a) = small_archive();
     let mut app = app_with(a, 120, 40, false);
-    press(&mut app, key(KeyCode::Char('s')));
+    press(&mut app, key(KeyCode::Char('o')));
     assert_eq!(app.sort().key, SortKey::Site);
     press(
         &mut app,
-        Event::Key(KeyEvent::new(KeyCode::Char('S'), KeyModifiers::SHIFT)),
+        Event::Key(KeyEvent::new(KeyCode::Char('O'), KeyModifiers::SHIFT)),
     );
     let buf = draw(&app);
     let text = screen(&buf);
@@ -486,6 +500,494 @@ fn resize_relayouts() {
     assert_eq!(app.size().width, 120);
     let text = screen(&draw(&app));
     assert!(text.contains("not measured yet"), "{text}");
+}
+
+/// [`small_archive`] with types and a stored similar-finds list: TR-2023-0002 is the
+/// reference of "jar", TR-2023-0001 is classified as a jar and has two similar finds.
+fn typed_archive() -> (tempfile::TempDir, Archive) {
+    let (dir, mut a) = small_archive();
+    let id = |a: &Archive, inv: &str| a.resolve(inv).expect("resolve");
+    let (bowl, jar, lamp) = (
+        id(&a, "TR-2023-0001"),
+        id(&a, "TR-2023-0002"),
+        id(&a, "UR-1931-0417"),
+    );
+    a.transaction(|tx| {
+        let t = ensure_type(tx, "jar", "user", None, &json!({}), None)?;
+        set_assignment(
+            tx,
+            jar,
+            &NewAssignment {
+                type_id: t,
+                confidence: None,
+                is_reference: true,
+                distance: None,
+                reference_id: None,
+                candidates: json!([]),
+                method: "user".into(),
+                parameters: json!({}),
+            },
+        )?;
+        set_assignment(
+            tx,
+            bowl,
+            &NewAssignment {
+                type_id: t,
+                confidence: Some(0.4234),
+                is_reference: false,
+                distance: Some(0.0123),
+                reference_id: Some(jar),
+                candidates: json!([
+                    {"type": "beaker", "distance": 0.31204},
+                    {"type": "bowl", "distance": 0.45213}
+                ]),
+                method: "nearest-reference".into(),
+                parameters: json!({}),
+            },
+        )?;
+        replace_similar(
+            tx,
+            bowl,
+            "profile",
+            &json!({}),
+            &[
+                NewSimilar {
+                    other_id: jar,
+                    distance: 0.012_345,
+                    space: "normalised".into(),
+                    differs_at: Some(json!({"s_mm": 24.13, "term": "tangent"})),
+                },
+                NewSimilar {
+                    other_id: lamp,
+                    distance: 0.23456,
+                    space: "fitted_scale".into(),
+                    differs_at: Some(json!({"s_units": 0.5, "term": "curvature"})),
+                },
+            ],
+        )?;
+        Ok::<_, CatalogueError>(())
+    })
+    .expect("types");
+    (dir, a)
+}
+
+#[test]
+fn detail_shows_the_type_and_the_similar_finds_at_80x24() {
+    let (_d, a) = typed_archive();
+    let mut app = app_with(a, 80, 24, false);
+    let buf = draw(&app);
+    let text = screen(&buf);
+    println!("{text}");
+    // The type column of the list and the type line of the detail (wrapped in the pane).
+    let (_, y) = in_list(&buf, "TR-2023-0002");
+    assert!(lines(&buf)[usize::from(y)][..].contains("jar"), "{text}");
+    for s in [
+        "Type       jar · confidence 0.42",
+        "           nearest TR-2023-0002",
+        "           next beaker 0.3120,",
+        "           bowl 0.4521",
+    ] {
+        let (x, _) = at(&buf, s);
+        assert!(x > 46, "`{s}` is not in the detail pane:\n{text}");
+    }
+    // The similar finds are further down the pane.
+    press(&mut app, key(KeyCode::Tab));
+    press(&mut app, key(KeyCode::End));
+    let text = screen(&draw(&app));
+    println!("{text}");
+    for s in [
+        "Similar finds",
+        " 1 TR-2023-0002           0.0123",
+        "   wall direction 24.1 mm below",
+        " 2 UR-1931-0417           0.2346",
+        "   curvature 0.5 units below the",
+    ] {
+        assert!(text.contains(s), "`{s}` missing:\n{text}");
+    }
+
+    // The reference of the type says so; a find without a list says how to make one.
+    press(&mut app, key(KeyCode::Esc));
+    press(&mut app, key(KeyCode::Char('j')));
+    let text = screen(&draw(&app));
+    assert!(text.contains("Type       jar · reference"), "{text}");
+    let mut app = app_with(typed_archive().1, 120, 50, false);
+    press(&mut app, key(KeyCode::Char('j')));
+    let text = screen(&draw(&app));
+    assert!(text.contains("press s to find similar finds"), "{text}");
+}
+
+fn similar_result(app: &App) -> Action {
+    let id = |inv: &str| app.archive().resolve(inv).expect("resolve");
+    Action::SimilarReady {
+        find_id: id("TR-2023-0001"),
+        inventory_no: "TR-2023-0001".into(),
+        result: Ok(SimilarResult {
+            hits: vec![
+                SimilarHit {
+                    find_id: id("TR-2023-0002"),
+                    inventory_no: "TR-2023-0002".into(),
+                    distance: 0.012_345,
+                    differs: Some(Differs {
+                        term: Term::Tangent,
+                        s: 24.13,
+                        in_mm: true,
+                    }),
+                },
+                SimilarHit {
+                    find_id: id("UR-1931-0417"),
+                    inventory_no: "UR-1931-0417".into(),
+                    distance: 0.23456,
+                    differs: None,
+                },
+            ],
+            rim: true,
+            compared: 2,
+        }),
+    }
+}
+
+#[test]
+fn similar_view_at_80x24_walks_to_a_find() {
+    let (_d, a) = typed_archive();
+    let mut app = app_with(a, 80, 24, false);
+    // Hide the find the walk goes to.
+    press(&mut app, key(KeyCode::Char('/')));
+    type_text(&mut app, "zigzag");
+    press(&mut app, key(KeyCode::Enter));
+    assert_eq!(app.count(), 1);
+    let action = similar_result(&app);
+    update(&mut app, action);
+    let buf = draw(&app);
+    let text = screen(&buf);
+    println!("{text}");
+    let (tx, ty) = at(&buf, " Similar to TR-2023-0001 ");
+    assert!(tx < 10 && ty == 1, "{text}");
+    let header = &lines(&buf)[2];
+    for h in ["Rank", "Inventory", "Distance", "Differs most at"] {
+        assert!(header.contains(h), "{header}");
+    }
+    let first = &lines(&buf)[3];
+    assert!(
+        first.contains("   1 TR-2023-0002   0.0123 wall direction 24.1 mm below the lip"),
+        "{first}"
+    );
+    assert!(
+        lines(&buf)[4].contains("   2 UR-1931-0417   0.2346 —"),
+        "{text}"
+    );
+    // The highlighted row is the first, across the view.
+    let (x, y) = at(&buf, "TR-2023-0002   0.0123");
+    assert!(buf[(x, y)].modifier.contains(Modifier::REVERSED));
+    assert!(buf[(60, y)].modifier.contains(Modifier::REVERSED));
+    assert!(!buf[(x, y + 1)].modifier.contains(Modifier::REVERSED));
+    assert!(lines(&buf)[22].contains(" 1/2 "), "{text}");
+    assert!(lines(&buf)[22].contains(" 2 compared "), "{text}");
+    let footer = &lines(&buf)[23];
+    for h in [
+        "↑↓ move",
+        "Enter go to",
+        "s its similar",
+        "Esc close",
+        "? help",
+    ] {
+        assert!(footer.contains(h), "{footer}");
+    }
+
+    // The help from the view marks its section and goes back to it.
+    press(&mut app, key(KeyCode::Char('?')));
+    let text = screen(&draw(&app));
+    assert!(text.contains("Similar finds view ◂"), "{text}");
+    assert!(text.contains("go to that find"), "{text}");
+    assert!(!text.contains("Finds list ◂"), "{text}");
+    press(&mut app, key(KeyCode::Esc));
+    assert_eq!(app.mode(), &Mode::Similar);
+
+    // Down, Enter: the lamp is selected in the list, the filter that hid it is gone.
+    press(&mut app, key(KeyCode::Char('j')));
+    let buf = draw(&app);
+    let (x, y) = at(&buf, "UR-1931-0417   0.2346");
+    assert!(buf[(x, y)].modifier.contains(Modifier::REVERSED));
+    press(&mut app, key(KeyCode::Enter));
+    assert_eq!(app.mode(), &Mode::Browse);
+    let buf = draw(&app);
+    let text = screen(&buf);
+    println!("{text}");
+    assert!(!text.contains("Similar to"), "{text}");
+    assert!(lines(&buf)[0].contains("3 finds"), "{text}");
+    assert!(!lines(&buf)[0].contains("search"), "{text}");
+    assert!(text.contains("UR-1931-0417  no scan"), "{text}");
+    let (x, y) = in_list(&buf, "UR-1931-0417");
+    assert!(buf[(x, y)].modifier.contains(Modifier::REVERSED));
+    assert!(text.contains(" 3/3 "), "{text}");
+
+    // Esc closes the view without moving.
+    let action = similar_result(&app);
+    update(&mut app, action);
+    press(&mut app, key(KeyCode::Esc));
+    assert_eq!(app.mode(), &Mode::Browse);
+    assert_eq!(app.cursor(), 2);
+}
+
+#[test]
+fn a_find_from_a_drawing_shows_its_drawing() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut a = Archive::init(dir.path()).expect("init");
+    a.transaction(|tx| {
+        for (inv, scale) in [("PUB-1", None), ("PUB-2", Some(0.264_583))] {
+            let meta = FindMeta {
+                inventory_no: inv.into(),
+                object_type: Some("bowl".into()),
+                ..FindMeta::default()
+            };
+            let (id, _) = upsert_find(tx, &meta, "test")?;
+            insert_drawing(
+                tx,
+                id,
+                &NewDrawing {
+                    file: format!("drawings/{inv}.svg"),
+                    original_name: format!("{inv}-fig3.svg"),
+                    original_path: None,
+                    sha256: format!("{:064x}", inv.len()),
+                    bytes: 2048,
+                    mm_per_unit: scale,
+                    axis: if scale.is_some() { "floor_cut" } else { "line" }.into(),
+                    side: "left".into(),
+                    profile: json!({"outer": [[0.0, 0.0], [50.0, 40.0]], "reaches_axis": true}),
+                    parameters: json!({"rim": true}),
+                },
+            )?;
+        }
+        Ok::<_, CatalogueError>(())
+    })
+    .expect("insert");
+    let mut app = app_with(a, 80, 24, false);
+    let text = screen(&draw(&app));
+    println!("{text}");
+    for s in [
+        "PUB-1  drawing",
+        "Drawing",
+        "File       PUB-1-fig3.svg",
+        "Scale      no absolute scale",
+        "Axis       line",
+        "Side       left",
+    ] {
+        assert!(text.contains(s), "`{s}` missing:\n{text}");
+    }
+    assert!(!text.contains("no scan recorded"), "{text}");
+    press(&mut app, key(KeyCode::Char('j')));
+    let text = screen(&draw(&app));
+    assert!(text.contains("Scale      0.2646 mm per unit"), "{text}");
+    assert!(text.contains("Axis       floor cut"), "{text}");
+}
+
+/// A tmux server of its own (socket named after the test process), killed on drop.
+struct Tmux {
+    socket: String,
+    session: String,
+}
+
+impl Tmux {
+    fn cmd(&self, args: &[&str]) -> std::process::Output {
+        Command::new("tmux")
+            .args(["-L", &self.socket, "-f", "/dev/null"])
+            .args(args)
+            .output()
+            .expect("tmux runs")
+    }
+
+    fn start(command: &str) -> Tmux {
+        let t = Tmux {
+            socket: format!("sherd-tui-test-{}", std::process::id()),
+            session: "sherd".into(),
+        };
+        let out = t.cmd(&[
+            "new-session",
+            "-d",
+            "-s",
+            &t.session,
+            "-x",
+            "80",
+            "-y",
+            "24",
+            command,
+        ]);
+        assert!(out.status.success(), "tmux: {out:?}");
+        // Keep the pane when the program ends, to read what went wrong.
+        let _ = t.cmd(&["set-option", "-t", &t.session, "remain-on-exit", "on"]);
+        t
+    }
+
+    /// The pane's text (`escapes`: with SGR attributes).
+    fn capture(&self, escapes: bool) -> String {
+        let mut args = vec!["capture-pane", "-p", "-t", &self.session];
+        if escapes {
+            args.push("-e");
+        }
+        String::from_utf8_lossy(&self.cmd(&args).stdout).into_owned()
+    }
+
+    fn keys(&self, keys: &[&str]) {
+        let mut args = vec!["send-keys", "-t", &self.session];
+        args.extend_from_slice(keys);
+        assert!(self.cmd(&args).status.success());
+    }
+
+    fn text(&self, s: &str) {
+        assert!(
+            self.cmd(&["send-keys", "-t", &self.session, "-l", s])
+                .status
+                .success()
+        );
+    }
+
+    fn dead(&self) -> bool {
+        let out = self.cmd(&["display-message", "-p", "-t", &self.session, "#{pane_dead}"]);
+        !out.status.success() || String::from_utf8_lossy(&out.stdout).trim() == "1"
+    }
+
+    /// Wait until the whole screen satisfies `ok` in two captures 150 ms apart that are
+    /// the same (a finished frame, not a repaint in progress); returns that screen.
+    fn wait_for(&self, what: &str, timeout: Duration, ok: impl Fn(&[&str]) -> bool) -> String {
+        let start = Instant::now();
+        let mut last = String::new();
+        loop {
+            let screen = self.capture(false);
+            let rows: Vec<&str> = screen.lines().collect();
+            if ok(&rows) && screen == last {
+                return screen;
+            }
+            last = screen;
+            if start.elapsed() > timeout {
+                panic!("timed out waiting for {what}; the screen:\n{last}");
+            }
+            std::thread::sleep(Duration::from_millis(150));
+        }
+    }
+}
+
+impl Drop for Tmux {
+    fn drop(&mut self) {
+        let _ = self.cmd(&["kill-server"]);
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("mkdir");
+    for entry in std::fs::read_dir(from).expect("read_dir") {
+        let entry = entry.expect("entry");
+        let target = to.join(entry.file_name());
+        if entry.file_type().expect("type").is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), &target).expect("copy");
+        }
+    }
+}
+
+/// The real binary in an 80×24 tmux pane on the sample archive: build the catalogue on
+/// first open (measuring every find), search a rim sherd, find its similar finds, walk to
+/// the most similar one, and on from there.
+#[test]
+fn tmux_similar_finds_walk() {
+    if Command::new("tmux").arg("-V").output().is_err() {
+        eprintln!("tmux is not installed: skipped");
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let archive = dir.path().join("archive");
+    copy_dir(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("sample-archive"),
+        &archive,
+    );
+    let command = format!(
+        "env NO_COLOR=1 TERM=xterm-256color '{}' open '{}'",
+        env!("CARGO_BIN_EXE_sherd"),
+        archive.display()
+    );
+    let tmux = Tmux::start(&command);
+    let shown = |rows: &[&str], s: &str| rows.iter().any(|r| r.contains(s));
+
+    let screen = tmux.wait_for("the finds list", Duration::from_secs(240), |r| {
+        r.len() == 24
+            && r[0].contains("12 finds")
+            && shown(r, "KBS-G3-1")
+            && shown(r, "KBS-G3-1  measured")
+            && r[23].contains("q quit")
+    });
+    println!("{screen}");
+
+    tmux.text("/KBS-G16-3");
+    tmux.keys(&["Enter"]);
+    tmux.wait_for("the search", Duration::from_secs(20), |r| {
+        r[0].contains("1 of 12 finds")
+            && shown(r, "KBS-G16-3  measured")
+            && shown(r, " 1/1 ")
+            && r[23].contains("s similar")
+    });
+
+    tmux.text("s");
+    let screen = tmux.wait_for("the similar view", Duration::from_secs(60), |r| {
+        let Some(top) = r.iter().position(|l| l.contains(" Similar to KBS-G16-3 ")) else {
+            return false;
+        };
+        r.get(top + 1).is_some_and(|l| l.contains("Rank"))
+            && r.get(top + 2)
+                .is_some_and(|l| l.contains("   1 KBS-G12-1 ") && l.contains("below the"))
+            && shown(r, " compared ")
+            && r[23].contains("Enter go to")
+            && !shown(r, "finding finds similar")
+    });
+    println!("{screen}");
+
+    tmux.keys(&["Enter"]);
+    let screen = tmux.wait_for("KBS-G12-1 in the list", Duration::from_secs(20), |r| {
+        r[0].contains("12 finds")
+            && !r[0].contains("of 12")
+            && !shown(r, "Similar to")
+            && shown(r, "KBS-G12-1  measured")
+            && shown(r, " 5/12 ")
+            && r[23].contains("s similar")
+    });
+    println!("{screen}");
+    // The selected row of the list (reverse video) is KBS-G12-1's.
+    let styled = tmux.capture(true);
+    let row = styled
+        .lines()
+        .find(|l| l.contains("KBS-G12-1 jar"))
+        .unwrap_or_else(|| panic!("no list row of KBS-G12-1:\n{styled}"));
+    let before = &row[..row.find("KBS-G12-1").unwrap_or(0)];
+    assert!(before.contains("[7m") || before.contains(";7m"), "{row:?}");
+    let other = styled
+        .lines()
+        .find(|l| l.contains("KBS-G12-2 cup"))
+        .unwrap_or_else(|| panic!("no list row of KBS-G12-2:\n{styled}"));
+    let before = &other[..other.find("KBS-G12-2").unwrap_or(0)];
+    assert!(!before.contains("[7m"), "{other:?}");
+
+    // And on: the similar finds of the walked-to find.
+    tmux.text("s");
+    tmux.wait_for(
+        "the similar view of KBS-G12-1",
+        Duration::from_secs(60),
+        |r| {
+            shown(r, " Similar to KBS-G12-1 ")
+                && shown(r, "   1 KBS-G16-3 ")
+                && r[23].contains("Enter go to")
+        },
+    );
+    tmux.keys(&["Escape"]);
+    tmux.wait_for("the list again", Duration::from_secs(20), |r| {
+        !shown(r, "Similar to") && shown(r, "KBS-G12-1  measured")
+    });
+    tmux.text("q");
+    let start = Instant::now();
+    while !tmux.dead() {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "sherd did not quit"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
 }
 
 /// 100k finds: moving, paging and jumping must stay well under a frame (16 ms) for
@@ -586,7 +1088,7 @@ fn keypress_is_fast_with_100k_finds() {
     let mut middle = Vec::new();
     for sort_key in [SortKey::InventoryNo, SortKey::Site] {
         while app.sort().key != sort_key {
-            press(&mut app, key(KeyCode::Char('s')));
+            press(&mut app, key(KeyCode::Char('o')));
         }
         let _ = step(&mut app, k(KeyCode::Home));
         let mut to_middle = Vec::new();
@@ -601,11 +1103,11 @@ fn keypress_is_fast_with_100k_finds() {
     }
     let (middle_median, middle_max) = middle[0];
     while app.sort().key != SortKey::InventoryNo {
-        press(&mut app, key(KeyCode::Char('s')));
+        press(&mut app, key(KeyCode::Char('o')));
     }
     let _ = step(&mut app, k(KeyCode::Home));
     for _ in 1..SortKey::ALL.len() {
-        let t = step(&mut app, k(KeyCode::Char('s')));
+        let t = step(&mut app, k(KeyCode::Char('o')));
         println!("sort by {:<20} {t:>9.2?}", app.sort().key.label());
         let mut pages: Vec<Duration> = (0..10)
             .map(|_| step(&mut app, k(KeyCode::PageDown)))
@@ -613,7 +1115,7 @@ fn keypress_is_fast_with_100k_finds() {
         report("  then PgDn", &mut pages);
         println!("  then End {:>9.2?}", step(&mut app, k(KeyCode::End)));
     }
-    press(&mut app, key(KeyCode::Char('s')));
+    press(&mut app, key(KeyCode::Char('o')));
     assert_eq!(app.sort().key, SortKey::InventoryNo);
     press(&mut app, key(KeyCode::Char('/')));
     type_text(&mut app, "site 3");

@@ -37,6 +37,7 @@ pub(crate) const STATE_SQL: &str = "(CASE \
     WHEN EXISTS (SELECT 1 FROM measurements m WHERE m.find_id = f.id) \
       OR EXISTS (SELECT 1 FROM analyses a WHERE a.find_id = f.id) THEN 2 \
     WHEN EXISTS (SELECT 1 FROM scans s WHERE s.find_id = f.id) THEN 1 \
+    WHEN EXISTS (SELECT 1 FROM drawings d WHERE d.find_id = f.id) THEN 4 \
     ELSE 0 END)";
 
 pub(crate) fn state_from_code(code: i64) -> FindState {
@@ -44,6 +45,7 @@ pub(crate) fn state_from_code(code: i64) -> FindState {
         1 => FindState::Imported,
         2 => FindState::Measured,
         3 => FindState::Failed,
+        4 => FindState::Drawing,
         _ => FindState::NoScan,
     }
 }
@@ -111,18 +113,53 @@ pub fn count(conn: &Connection, filter: &FindFilter) -> rusqlite::Result<u64> {
     Ok(n.max(0) as u64)
 }
 
-/// The SQL of the first step (the ids of one page), for tests of its query plan.
-pub(crate) fn page_ids_sql(filter: &FindFilter, sort: FindSort) -> (String, Vec<String>) {
-    let (cond, args) = filter_sql(filter);
+/// The full `ORDER BY` terms of a sort (inventory numbers are unique, so they settle every
+/// tie and the order is total).
+fn order_terms(sort: FindSort) -> String {
     let dir = if sort.descending { "DESC" } else { "ASC" };
-    // Inventory numbers are unique, so they settle every tie.
-    let order = match sort.key {
+    match sort.key {
         SortKey::InventoryNo => format!("f.inventory_sort {dir}, f.inventory_no {dir}"),
         key => format!(
             "{} {dir}, f.inventory_sort {dir}, f.inventory_no {dir}",
             order_expr(key)
         ),
-    };
+    }
+}
+
+/// The list position (0-based) of find `id` among the finds matching `filter` in `sort`
+/// order, the same order as [`list_page`]; `None` when the filter hides the find (or there
+/// is no such find).
+pub fn position(
+    conn: &Connection,
+    filter: &FindFilter,
+    sort: FindSort,
+    id: i64,
+) -> rusqlite::Result<Option<u64>> {
+    let (cond, args) = filter_sql(filter);
+    let sql = format!(
+        "SELECT pos FROM (SELECT f.id AS id, row_number() OVER (ORDER BY {}) - 1 AS pos \
+                            FROM finds f WHERE {cond}) \
+          WHERE id = ?{}",
+        order_terms(sort),
+        args.len() + 1
+    );
+    let bound = args
+        .into_iter()
+        .map(Value::Text)
+        .chain([Value::Integer(id)])
+        .collect::<Vec<_>>();
+    let mut st = conn.prepare_cached(&sql)?;
+    let mut rows = st.query(params_from_iter(bound.iter()))?;
+    match rows.next()? {
+        Some(r) => Ok(Some(r.get::<_, i64>(0)?.max(0) as u64)),
+        None => Ok(None),
+    }
+}
+
+/// The SQL of the first step (the ids of one page), for tests of its query plan.
+pub(crate) fn page_ids_sql(filter: &FindFilter, sort: FindSort) -> (String, Vec<String>) {
+    let (cond, args) = filter_sql(filter);
+    let order = order_terms(sort);
     (
         format!(
             "SELECT f.id FROM finds f WHERE {cond} ORDER BY {order} \
@@ -333,6 +370,52 @@ mod tests {
         }
         let zig = list_page(a.connection(), &filters[1], FindSort::default(), 0, 10).expect("z");
         assert_eq!(invs(&zig), ["F-007"]);
+    }
+
+    #[test]
+    fn position_agrees_with_the_pages() {
+        let (_d, a) = archive();
+        let c = a.connection();
+        let filters = [
+            FindFilter::default(),
+            FindFilter {
+                text: Some("valley".into()),
+                ..FindFilter::default()
+            },
+        ];
+        for filter in &filters {
+            for key in SortKey::ALL {
+                for descending in [false, true] {
+                    let sort = FindSort { key, descending };
+                    let rows = list_page(c, filter, sort, 0, 100).expect("page");
+                    for (i, r) in rows.iter().enumerate() {
+                        let pos = position(c, filter, sort, r.id).expect("position");
+                        assert_eq!(
+                            pos,
+                            Some(i as u64),
+                            "{filter:?} {sort:?} {}",
+                            r.inventory_no
+                        );
+                    }
+                }
+            }
+        }
+        // A find the filter hides, and no find at all.
+        let hill =
+            list_page(c, &FindFilter::default(), FindSort::default(), 0, 1).expect("first")[0].id;
+        assert_eq!(
+            position(c, &filters[1], FindSort::default(), hill).expect("hidden"),
+            None
+        );
+        assert_eq!(
+            position(c, &FindFilter::default(), FindSort::default(), -5).expect("none"),
+            None
+        );
+        assert_eq!(
+            a.find_position(hill, &FindFilter::default(), FindSort::default())
+                .expect("archive"),
+            Some(0)
+        );
     }
 
     #[test]

@@ -12,6 +12,7 @@
 mod list;
 pub mod records;
 mod store;
+mod typology;
 
 pub use records::*;
 pub use store::{
@@ -19,6 +20,7 @@ pub use store::{
     insert_scan, record_figure, record_job, replace_analysis, replace_derived_profile,
     set_calipers, upsert_find, upsert_find_change,
 };
+pub use typology::*;
 
 use std::path::PathBuf;
 
@@ -58,6 +60,11 @@ pub const MIGRATIONS: &[Migration] = &[
         version: 4,
         name: "0004_calipers",
         sql: include_str!("../../schema/0004_calipers.sql"),
+    },
+    Migration {
+        version: 5,
+        name: "0005_similarity",
+        sql: include_str!("../../schema/0005_similarity.sql"),
     },
 ];
 

@@ -71,6 +71,8 @@ pub enum FindState {
     Measured,
     /// The last job on it failed.
     Failed,
+    /// No scan, a profile drawing (a reference profile from a publication).
+    Drawing,
 }
 
 impl FindState {
@@ -80,6 +82,7 @@ impl FindState {
             FindState::Imported => "imported",
             FindState::Measured => "measured",
             FindState::Failed => "failed",
+            FindState::Drawing => "drawing",
         }
     }
 }
@@ -158,6 +161,12 @@ pub struct FindDetail {
     pub analyses: Vec<AnalysisRecord>,
     pub figures: Vec<FigureRecord>,
     pub type_name: Option<String>,
+    /// The type assignment (reference or classified) with its confidence and candidates.
+    pub assignment: Option<super::AssignmentRecord>,
+    /// The stored similar-finds lists, by method and rank.
+    pub similar: Vec<super::SimilarRecord>,
+    /// Profile drawings of the find (a find imported from a drawing has no scan).
+    pub drawings: Vec<super::DrawingRecord>,
     pub state: FindState,
 }
 

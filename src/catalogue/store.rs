@@ -579,6 +579,17 @@ impl Archive {
         list::list_page(&self.conn, filter, sort, offset, limit).map_err(self.sql_err())
     }
 
+    /// The list position (0-based) of find `id` in the finds list for `filter` and `sort`
+    /// (the order of [`Archive::list_finds`]); `None` when the filter hides it.
+    pub fn find_position(
+        &self,
+        id: i64,
+        filter: &FindFilter,
+        sort: FindSort,
+    ) -> Result<Option<u64>> {
+        list::position(&self.conn, filter, sort, id).map_err(self.sql_err())
+    }
+
     /// [`Archive::list_finds`] for a list known to hold `count` rows: a window in the second
     /// half is read from the end, which is much cheaper deep in a large archive.
     pub fn list_window(
@@ -700,6 +711,9 @@ impl Archive {
             analyses,
             figures,
             type_name,
+            assignment: self.assignments(Some(&[id]))?.into_iter().next(),
+            similar: self.similar_of(id)?,
+            drawings: self.drawings_of(id)?,
             state: state_from_code(state),
         })
     }

@@ -23,6 +23,7 @@
 mod archive;
 mod build;
 mod decor;
+pub mod families;
 pub mod geom2;
 mod realism;
 mod revolve;

@@ -13,12 +13,13 @@ use ratatui::layout::Rect;
 use super::TuiOptions;
 use super::keys::Context;
 use super::layout;
+use super::similar::{self, SimilarResult, SimilarView};
 use super::theme::Theme;
 use super::view;
 use crate::catalogue::{Archive, FindDetail, FindFilter, FindSort, FindSummary, SortKey};
 
 /// Everything that can change the state: from keys, the terminal and background jobs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Action {
     /// Move the cursor (or scroll the focused detail) one line up.
     Up,
@@ -62,6 +63,20 @@ pub enum Action {
     Resize(u16, u16),
     /// Time passed (the main loop's heartbeat; background progress arrives between ticks).
     Tick,
+    /// Find the finds most similar to the selected one (in the similar-finds view: to the
+    /// highlighted one, which becomes the selected find) on a background thread.
+    SimilarStart,
+    /// A similar-finds job is done (from the background thread).
+    SimilarReady {
+        find_id: i64,
+        inventory_no: String,
+        /// The similar finds, or why there are none.
+        result: Result<SimilarResult, String>,
+    },
+    /// Select the highlighted find of the similar-finds view in the list and close the view.
+    SimilarWalk,
+    /// Close the similar-finds view.
+    SimilarClose,
     /// Leave the TUI.
     Quit,
 }
@@ -85,6 +100,8 @@ pub enum Mode {
     },
     /// The help overlay is shown.
     Help,
+    /// The similar-finds view is shown (its list is [`App::similar_view`]).
+    Similar,
 }
 
 /// How serious a status-bar message is.
@@ -143,6 +160,14 @@ pub struct App {
     detail_scroll: usize,
     focus: Focus,
     mode: Mode,
+    /// Where the help overlay was opened from (its sections are marked, Esc goes back).
+    help_from: Context,
+    /// The similar-finds view's list, while it is open.
+    similar: Option<SimilarView>,
+    /// The running similar-finds job: (find id, inventory number).
+    job: Option<(i64, String)>,
+    /// Ticks since the job started (the status line's spinner).
+    job_ticks: u64,
     message: Option<Message>,
     quit: bool,
     redraw: bool,
@@ -174,6 +199,10 @@ impl App {
             detail_scroll: 0,
             focus: Focus::List,
             mode: Mode::Browse,
+            help_from: Context::List,
+            similar: None,
+            job: None,
+            job_ticks: 0,
             message: None,
             quit: false,
             redraw: true,
@@ -285,9 +314,36 @@ impl App {
         match (&self.mode, self.focus) {
             (Mode::Search { .. }, _) => Context::Search,
             (Mode::Help, _) => Context::Help,
+            (Mode::Similar, _) => Context::Similar,
             (Mode::Browse, Focus::List) => Context::List,
             (Mode::Browse, Focus::Detail) => Context::Detail,
         }
+    }
+
+    /// Where the help overlay was opened from.
+    pub fn help_from(&self) -> Context {
+        self.help_from
+    }
+
+    /// The similar-finds view's list, while the view is open (or under the help opened
+    /// from it).
+    pub fn similar_view(&self) -> Option<&SimilarView> {
+        self.similar.as_ref()
+    }
+
+    /// The running similar-finds job's find (id, inventory number), if any.
+    pub fn job(&self) -> Option<(i64, &str)> {
+        self.job.as_ref().map(|(id, inv)| (*id, inv.as_str()))
+    }
+
+    /// Ticks since the running job started.
+    pub fn job_ticks(&self) -> u64 {
+        self.job_ticks
+    }
+
+    /// Whether the line under the status bar is shown (a message or a running job).
+    pub fn has_message_line(&self) -> bool {
+        self.message.is_some() || self.job.is_some()
     }
 
     /// The status-bar message, if any.
@@ -329,7 +385,7 @@ impl App {
     }
 
     fn areas(&self) -> layout::Areas {
-        layout::areas(self.size, self.message.is_some())
+        layout::areas(self.size, self.has_message_line())
     }
 
     /// Find rows visible in the list.
@@ -497,6 +553,157 @@ impl App {
         .min(max);
     }
 
+    /// Start the similar-finds job for the selected find (in the view: walk to the
+    /// highlighted find first).
+    fn start_similar(&mut self) {
+        if self.mode == Mode::Similar {
+            self.walk_to_highlighted();
+            if self.mode == Mode::Similar {
+                return;
+            }
+        }
+        if let Some((_, inv)) = &self.job {
+            let text = format!("still looking for finds similar to {inv}…");
+            self.set_message(Level::Info, text);
+            return;
+        }
+        // The detail is loaded by `fit` before any key arrives, so it is the selected find.
+        let Some((id, inv)) = self.selected().map(|r| (r.id, r.inventory_no.clone())) else {
+            self.set_message(Level::Info, "no find selected");
+            return;
+        };
+        similar::spawn(
+            self.archive.root().to_path_buf(),
+            id,
+            inv.clone(),
+            self.jobs.clone(),
+        );
+        self.job = Some((id, inv));
+        self.job_ticks = 0;
+    }
+
+    fn similar_ready(
+        &mut self,
+        find_id: i64,
+        inventory_no: String,
+        result: Result<SimilarResult, String>,
+    ) {
+        if self.job.as_ref().is_some_and(|(id, _)| *id == find_id) {
+            self.job = None;
+        }
+        match result {
+            Err(e) => self.set_message(Level::Error, e),
+            Ok(r) => {
+                // The stored list changed: the detail shows it.
+                self.detail_stale = true;
+                if r.hits.is_empty() {
+                    self.set_message(
+                        Level::Info,
+                        format!("{inventory_no}: no other find could be compared"),
+                    );
+                    return;
+                }
+                if matches!(self.mode, Mode::Search { .. }) {
+                    // Do not take the search line away; the detail shows the stored list.
+                    self.set_message(
+                        Level::Info,
+                        format!("similar finds of {inventory_no} are in its detail"),
+                    );
+                    return;
+                }
+                self.similar = Some(SimilarView {
+                    find_id,
+                    inventory_no,
+                    result: r,
+                    selected: 0,
+                });
+                if self.mode == Mode::Help {
+                    // Closing the help shows the view.
+                    self.help_from = Context::Similar;
+                } else {
+                    self.mode = Mode::Similar;
+                }
+            }
+        }
+    }
+
+    fn move_similar(&mut self, action: &Action) {
+        let Some(v) = self.similar.as_mut() else {
+            return;
+        };
+        let last = v.result.hits.len().saturating_sub(1);
+        v.selected = match action {
+            Action::Up => v.selected.saturating_sub(1),
+            Action::Down => (v.selected + 1).min(last),
+            Action::PageUp | Action::Top => 0,
+            Action::PageDown | Action::Bottom => last,
+            _ => v.selected,
+        };
+    }
+
+    fn close_similar(&mut self) {
+        self.similar = None;
+        if self.mode == Mode::Similar {
+            self.mode = Mode::Browse;
+        }
+    }
+
+    /// Select the similar-finds view's highlighted find in the list (clearing a filter that
+    /// hides it) and close the view. On failure the view stays open with a message.
+    fn walk_to_highlighted(&mut self) {
+        let Some((id, inv)) = self
+            .similar
+            .as_ref()
+            .and_then(|v| v.selected_hit())
+            .map(|h| (h.find_id, h.inventory_no.clone()))
+        else {
+            self.close_similar();
+            return;
+        };
+        match self.select_find(id) {
+            Ok(true) => {
+                self.close_similar();
+                self.focus = Focus::List;
+            }
+            Ok(false) => {
+                self.set_message(Level::Error, format!("{inv} is no longer in the catalogue"))
+            }
+            Err(e) => self.error(&format!("finding {inv} in the list failed"), e),
+        }
+    }
+
+    /// Put the cursor on find `id` under the current sort, clearing the filter when it
+    /// hides the find. False when the find is not in the catalogue.
+    fn select_find(&mut self, id: i64) -> Result<bool, crate::catalogue::CatalogueError> {
+        self.queries += 1;
+        let mut pos = self.archive.find_position(id, &self.filter, self.sort)?;
+        if pos.is_none() && self.filter != FindFilter::default() {
+            self.queries += 1;
+            pos = self
+                .archive
+                .find_position(id, &FindFilter::default(), self.sort)?;
+            if pos.is_some() {
+                self.filter = FindFilter::default();
+                self.reload();
+            }
+        }
+        let Some(pos) = pos else {
+            return Ok(false);
+        };
+        // Rows may have come or gone since the list was counted.
+        if pos >= self.count {
+            self.reload();
+        }
+        self.cursor = pos;
+        self.detail_scroll = 0;
+        // Show the find in the middle of the page when the page has to move.
+        let rows = self.page_rows().max(1);
+        if pos < self.top || pos >= self.top + rows {
+            self.top = pos.saturating_sub(rows / 2);
+        }
+        Ok(true)
+    }
+
     fn apply_search(&mut self, input: &str) {
         let text = Some(input.trim().to_string()).filter(|t| !t.is_empty());
         if text == self.filter.text {
@@ -512,8 +719,17 @@ impl App {
 /// panics on a failed query (the error goes to the status bar).
 pub fn update(app: &mut App, action: Action) {
     match action {
-        Action::Tick => return,
+        Action::Tick => {
+            // The running job's spinner moves; nothing else changes.
+            if app.job.is_some() {
+                app.job_ticks += 1;
+                app.redraw = true;
+            }
+            return;
+        }
         Action::Resize(w, h) => app.size = Rect::new(0, 0, w, h),
+        // A finished job does not wipe a message the user has not seen yet.
+        Action::SimilarReady { .. } => {}
         _ => app.message = None,
     }
     match action {
@@ -522,9 +738,10 @@ pub fn update(app: &mut App, action: Action) {
         | Action::PageUp
         | Action::PageDown
         | Action::Top
-        | Action::Bottom => match app.focus {
-            Focus::List => app.move_cursor(action),
-            Focus::Detail => app.scroll_detail(action),
+        | Action::Bottom => match (&app.mode, app.focus) {
+            (Mode::Similar, _) => app.move_similar(&action),
+            (_, Focus::List) => app.move_cursor(action),
+            (_, Focus::Detail) => app.scroll_detail(action),
         },
         Action::ToggleFocus => {
             app.focus = match app.focus {
@@ -587,8 +804,25 @@ pub fn update(app: &mut App, action: Action) {
             }
         }
         Action::Reload => app.reload(),
-        Action::HelpOpen => app.mode = Mode::Help,
-        Action::HelpClose => app.mode = Mode::Browse,
+        Action::HelpOpen => {
+            app.help_from = app.context();
+            app.mode = Mode::Help;
+        }
+        Action::HelpClose => {
+            app.mode = if app.help_from == Context::Similar && app.similar.is_some() {
+                Mode::Similar
+            } else {
+                Mode::Browse
+            }
+        }
+        Action::SimilarStart => app.start_similar(),
+        Action::SimilarReady {
+            find_id,
+            inventory_no,
+            result,
+        } => app.similar_ready(find_id, inventory_no, result),
+        Action::SimilarWalk => app.walk_to_highlighted(),
+        Action::SimilarClose => app.close_similar(),
         Action::Quit => app.quit = true,
         Action::Resize(..) | Action::Tick => {}
     }
@@ -916,6 +1150,192 @@ mod tests {
         // The next key clears it (and the query fails again, so it comes back).
         update(&mut app, Action::Down);
         assert!(app.message().is_some());
+    }
+
+    fn hit(app: &App, inv: &str, distance: f64) -> similar::SimilarHit {
+        let id = app.archive.resolve(inv).expect("resolve");
+        similar::SimilarHit {
+            find_id: id,
+            inventory_no: inv.into(),
+            distance,
+            differs: Some(similar::Differs {
+                term: crate::similar::Term::Tangent,
+                s: 24.13,
+                in_mm: true,
+            }),
+        }
+    }
+
+    fn ready(app: &App, of: &str, hits: Vec<similar::SimilarHit>) -> Action {
+        Action::SimilarReady {
+            find_id: app.archive.resolve(of).expect("resolve"),
+            inventory_no: of.into(),
+            result: Ok(SimilarResult {
+                hits,
+                rim: true,
+                compared: 29,
+            }),
+        }
+    }
+
+    #[test]
+    fn similar_ready_opens_the_view_and_esc_closes_it() {
+        let (_d, mut app) = app(30);
+        let hits = vec![hit(&app, "F-0017", 0.0123), hit(&app, "F-0004", 0.2)];
+        let action = ready(&app, "F-0000", hits);
+        update(&mut app, action);
+        assert_eq!(app.mode(), &Mode::Similar);
+        assert_eq!(app.context(), Context::Similar);
+        let v = app.similar_view().expect("view");
+        assert_eq!(v.inventory_no, "F-0000");
+        assert_eq!(v.selected, 0);
+        assert_eq!(v.result.hits.len(), 2);
+        // Up/Down move the highlight, not the list cursor; they stop at the ends.
+        update(&mut app, Action::Down);
+        update(&mut app, Action::Down);
+        assert_eq!(app.similar_view().map(|v| v.selected), Some(1));
+        update(&mut app, Action::Up);
+        update(&mut app, Action::Up);
+        assert_eq!(app.similar_view().map(|v| v.selected), Some(0));
+        assert_eq!(app.cursor(), 0);
+        // Help from the view goes back to it.
+        update(&mut app, Action::HelpOpen);
+        assert_eq!(app.context(), Context::Help);
+        assert_eq!(app.help_from(), Context::Similar);
+        update(&mut app, Action::HelpClose);
+        assert_eq!(app.context(), Context::Similar);
+        update(&mut app, Action::SimilarClose);
+        assert_eq!(app.mode(), &Mode::Browse);
+        assert!(app.similar_view().is_none());
+        assert_eq!(selected_inv(&app), "F-0000");
+    }
+
+    #[test]
+    fn enter_walks_to_the_highlighted_find() {
+        let (_d, mut app) = app(100);
+        let hits = vec![hit(&app, "F-0003", 0.01), hit(&app, "F-0071", 0.02)];
+        let action = ready(&app, "F-0000", hits);
+        update(&mut app, action);
+        update(&mut app, Action::Down);
+        update(&mut app, Action::SimilarWalk);
+        assert_eq!(app.mode(), &Mode::Browse);
+        assert_eq!(app.focus(), Focus::List);
+        assert_eq!(app.cursor(), 71);
+        assert_eq!(selected_inv(&app), "F-0071");
+        assert_eq!(
+            app.detail().map(|d| d.meta.inventory_no.as_str()),
+            Some("F-0071")
+        );
+        assert!(app.top() <= 71 && 71 < app.top() + app.page_rows());
+
+        // Under another sort the position is the find's place in that order.
+        update(&mut app, Action::SortReverse);
+        let hits = vec![hit(&app, "F-0003", 0.01)];
+        let action = ready(&app, "F-0071", hits);
+        update(&mut app, action);
+        update(&mut app, Action::SimilarWalk);
+        assert_eq!(app.cursor(), 96);
+        assert_eq!(selected_inv(&app), "F-0003");
+    }
+
+    #[test]
+    fn enter_clears_a_filter_that_hides_the_find() {
+        let (_d, mut app) = app(30);
+        update(&mut app, Action::SearchOpen);
+        for c in "F-001".chars() {
+            update(&mut app, Action::SearchInput(c));
+        }
+        update(&mut app, Action::SearchApply);
+        assert_eq!(app.count(), 10);
+        // A find the filter shows: the filter stays.
+        let hits = vec![hit(&app, "F-0015", 0.01), hit(&app, "F-0022", 0.02)];
+        let action = ready(&app, "F-0010", hits);
+        update(&mut app, action);
+        update(&mut app, Action::SimilarWalk);
+        assert_eq!(app.search_text(), Some("F-001"));
+        assert_eq!(selected_inv(&app), "F-0015");
+        // A find it hides: the filter goes.
+        let hits = vec![hit(&app, "F-0022", 0.02)];
+        let action = ready(&app, "F-0015", hits);
+        update(&mut app, action);
+        update(&mut app, Action::SimilarWalk);
+        assert_eq!(app.search_text(), None);
+        assert_eq!(app.count(), 30);
+        assert_eq!(app.cursor(), 22);
+        assert_eq!(selected_inv(&app), "F-0022");
+        assert_eq!(app.mode(), &Mode::Browse);
+    }
+
+    #[test]
+    fn a_result_under_the_help_shows_when_the_help_closes() {
+        let (_d, mut app) = app(30);
+        update(&mut app, Action::HelpOpen);
+        let hits = vec![hit(&app, "F-0017", 0.0123)];
+        let action = ready(&app, "F-0000", hits);
+        update(&mut app, action);
+        assert_eq!(app.mode(), &Mode::Help);
+        update(&mut app, Action::HelpClose);
+        assert_eq!(app.mode(), &Mode::Similar);
+        update(&mut app, Action::SimilarStart);
+        // s in the view walks to the highlighted find and looks for its similar finds.
+        assert_eq!(selected_inv(&app), "F-0017");
+        assert_eq!(app.mode(), &Mode::Browse);
+        assert_eq!(app.job().map(|(_, inv)| inv), Some("F-0017"));
+    }
+
+    #[test]
+    fn failed_or_empty_results_give_a_message() {
+        let (_d, mut app) = app(3);
+        let id = app.archive.resolve("F-0001").expect("resolve");
+        update(
+            &mut app,
+            Action::SimilarReady {
+                find_id: id,
+                inventory_no: "F-0001".into(),
+                result: Err(similar::no_profile("F-0001")),
+            },
+        );
+        assert_eq!(app.mode(), &Mode::Browse);
+        let msg = app.message().expect("message");
+        assert_eq!(msg.level, Level::Error);
+        assert_eq!(
+            msg.text,
+            "F-0001: no profile to compare (not measured, or not a vessel)"
+        );
+        let action = ready(&app, "F-0001", Vec::new());
+        update(&mut app, action);
+        assert_eq!(app.mode(), &Mode::Browse);
+        assert_eq!(app.message().map(|m| m.level), Some(Level::Info));
+    }
+
+    #[test]
+    fn s_runs_the_job_in_the_background() {
+        let (dir, a) = archive(3);
+        let (tx, rx) = mpsc::channel();
+        let mut app = App::new(a, &TuiOptions::default(), (80, 24), tx);
+        update(&mut app, Action::Down);
+        update(&mut app, Action::SimilarStart);
+        assert_eq!(app.job().map(|(_, inv)| inv), Some("F-0001"));
+        assert!(app.has_message_line());
+        // A second s while it runs does not start another.
+        update(&mut app, Action::SimilarStart);
+        assert_eq!(app.message().map(|m| m.level), Some(Level::Info));
+        let done = rx
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .expect("the job reports back");
+        assert!(matches!(done, Action::SimilarReady { .. }), "{done:?}");
+        update(&mut app, done);
+        assert!(app.job().is_none());
+        // These finds were never measured: a clear message, no view.
+        let msg = app.message().expect("message");
+        assert_eq!(msg.level, Level::Error);
+        assert!(
+            msg.text.starts_with("F-0001: no profile to compare"),
+            "{}",
+            msg.text
+        );
+        assert_eq!(app.mode(), &Mode::Browse);
+        drop(dir);
     }
 
     #[test]

@@ -16,6 +16,8 @@ pub enum Context {
     Search,
     /// The help overlay is shown.
     Help,
+    /// The similar-finds view is shown.
+    Similar,
 }
 
 /// The group a binding belongs to (one section of the help overlay).
@@ -31,6 +33,8 @@ pub enum Scope {
     Search,
     /// While the help overlay is shown.
     Help,
+    /// In the similar-finds view.
+    Similar,
     /// Everywhere, before any other binding.
     Anywhere,
 }
@@ -44,6 +48,7 @@ impl Scope {
             Scope::Detail => "Detail pane",
             Scope::Search => "Search line",
             Scope::Help => "Help",
+            Scope::Similar => "Similar finds view",
             Scope::Anywhere => "Anywhere",
         }
     }
@@ -57,6 +62,7 @@ impl Context {
             Context::Detail => &[Scope::Anywhere, Scope::Detail, Scope::Browse],
             Context::Search => &[Scope::Anywhere, Scope::Search],
             Context::Help => &[Scope::Anywhere, Scope::Help],
+            Context::Similar => &[Scope::Anywhere, Scope::Similar],
         }
     }
 }
@@ -75,7 +81,7 @@ pub enum Key {
 }
 
 /// What a binding does.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Bound {
     /// Send this action.
     Do(Action),
@@ -84,7 +90,7 @@ pub enum Bound {
 }
 
 /// One row of the key table.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Binding {
     pub scope: Scope,
     pub keys: &'static [Key],
@@ -175,16 +181,23 @@ pub const BINDINGS: &[Binding] = &[
     bind(
         Scope::Browse,
         &[Code(Char('s'))],
-        Action::SortNext,
-        "sort by next column",
-        Some(("s", "sort")),
+        Action::SimilarStart,
+        "find similar finds",
+        Some(("s", "similar")),
     ),
     bind(
         Scope::Browse,
-        &[Code(Char('S'))],
+        &[Code(Char('o'))],
+        Action::SortNext,
+        "sort by next column",
+        Some(("o", "sort")),
+    ),
+    bind(
+        Scope::Browse,
+        &[Code(Char('O'))],
         Action::SortReverse,
         "reverse the sort",
-        Some(("S", "reverse")),
+        None,
     ),
     bind(
         Scope::Browse,
@@ -250,6 +263,62 @@ pub const BINDINGS: &[Binding] = &[
         Some(("Esc", "cancel")),
     ),
     bind(
+        Scope::Similar,
+        &[Code(KeyCode::Up), Code(Char('k'))],
+        Action::Up,
+        "previous find",
+        None,
+    ),
+    bind(
+        Scope::Similar,
+        &[Code(KeyCode::Down), Code(Char('j'))],
+        Action::Down,
+        "next find",
+        Some(("↑↓", "move")),
+    ),
+    bind(
+        Scope::Similar,
+        &[Code(KeyCode::Home), Code(Char('g'))],
+        Action::Top,
+        "first (most similar)",
+        None,
+    ),
+    bind(
+        Scope::Similar,
+        &[Code(KeyCode::End), Code(Char('G'))],
+        Action::Bottom,
+        "last",
+        None,
+    ),
+    bind(
+        Scope::Similar,
+        &[Code(KeyCode::Enter)],
+        Action::SimilarWalk,
+        "go to that find",
+        Some(("Enter", "go to")),
+    ),
+    bind(
+        Scope::Similar,
+        &[Code(Char('s'))],
+        Action::SimilarStart,
+        "its similar finds",
+        Some(("s", "its similar")),
+    ),
+    bind(
+        Scope::Similar,
+        &[Code(KeyCode::Esc)],
+        Action::SimilarClose,
+        "close the view",
+        Some(("Esc", "close")),
+    ),
+    bind(
+        Scope::Similar,
+        &[Code(Char('?'))],
+        Action::HelpOpen,
+        "help",
+        Some(("?", "help")),
+    ),
+    bind(
         Scope::Help,
         &[Key::Any],
         Action::HelpClose,
@@ -267,7 +336,7 @@ pub fn action_for(context: Context, event: &KeyEvent) -> Option<Action> {
     for scope in context.scopes() {
         for binding in BINDINGS.iter().filter(|b| b.scope == *scope) {
             for key in binding.keys {
-                if let Some(action) = matches(*key, binding.action, event) {
+                if let Some(action) = matches(*key, &binding.action, event) {
                     return Some(action);
                 }
             }
@@ -276,7 +345,7 @@ pub fn action_for(context: Context, event: &KeyEvent) -> Option<Action> {
     None
 }
 
-fn matches(key: Key, bound: Bound, event: &KeyEvent) -> Option<Action> {
+fn matches(key: Key, bound: &Bound, event: &KeyEvent) -> Option<Action> {
     let ctrl_or_alt = event
         .modifiers
         .intersects(KeyModifiers::CONTROL | KeyModifiers::ALT);
@@ -293,7 +362,7 @@ fn matches(key: Key, bound: Bound, event: &KeyEvent) -> Option<Action> {
         return None;
     }
     match bound {
-        Bound::Do(action) => Some(action),
+        Bound::Do(action) => Some(action.clone()),
         Bound::Insert => match event.code {
             KeyCode::Char(c) => Some(Action::SearchInput(c)),
             _ => None,
@@ -345,11 +414,12 @@ pub struct HelpSection {
 /// The help overlay's sections, generated from [`BINDINGS`]; `context` is where help was
 /// opened from (its sections are marked active). The help overlay's own section is left out.
 pub fn help_sections(context: Context) -> Vec<HelpSection> {
-    const ORDER: [Scope; 5] = [
+    const ORDER: [Scope; 6] = [
         Scope::Browse,
         Scope::List,
         Scope::Detail,
         Scope::Search,
+        Scope::Similar,
         Scope::Anywhere,
     ];
     ORDER
@@ -409,13 +479,14 @@ mod tests {
     fn shifted_letters_and_ctrl_c() {
         let shifted = KeyEvent::new(Char('G'), KeyModifiers::SHIFT);
         assert_eq!(action_for(Context::List, &shifted), Some(Action::Bottom));
-        let sort = KeyEvent::new(Char('S'), KeyModifiers::SHIFT);
+        let sort = KeyEvent::new(Char('O'), KeyModifiers::SHIFT);
         assert_eq!(action_for(Context::List, &sort), Some(Action::SortReverse));
         for ctx in [
             Context::List,
             Context::Detail,
             Context::Search,
             Context::Help,
+            Context::Similar,
         ] {
             assert_eq!(action_for(ctx, &ctrl('c')), Some(Action::Quit), "{ctx:?}");
         }
@@ -463,6 +534,52 @@ mod tests {
             ..key(Char('j'))
         };
         assert_eq!(action_for(Context::List, &release), None);
+    }
+
+    #[test]
+    fn similar_keys_in_browse_and_in_the_view() {
+        for ctx in [Context::List, Context::Detail] {
+            assert_eq!(action_for(ctx, &key(Char('s'))), Some(Action::SimilarStart));
+            assert_eq!(action_for(ctx, &key(Char('o'))), Some(Action::SortNext));
+        }
+        let ctx = Context::Similar;
+        assert_eq!(action_for(ctx, &key(KeyCode::Down)), Some(Action::Down));
+        assert_eq!(action_for(ctx, &key(Char('k'))), Some(Action::Up));
+        assert_eq!(
+            action_for(ctx, &key(KeyCode::Enter)),
+            Some(Action::SimilarWalk)
+        );
+        assert_eq!(
+            action_for(ctx, &key(KeyCode::Esc)),
+            Some(Action::SimilarClose)
+        );
+        assert_eq!(action_for(ctx, &key(Char('s'))), Some(Action::SimilarStart));
+        assert_eq!(action_for(ctx, &key(Char('?'))), Some(Action::HelpOpen));
+        // Browsing keys do not leak into the view.
+        assert_eq!(action_for(ctx, &key(Char('/'))), None);
+        assert_eq!(action_for(ctx, &key(KeyCode::Tab)), None);
+        assert!(hints(Context::List).contains(&("s", "similar")));
+        assert_eq!(
+            hints(Context::Similar),
+            vec![
+                ("↑↓", "move"),
+                ("Enter", "go to"),
+                ("s", "its similar"),
+                ("Esc", "close"),
+                ("?", "help")
+            ]
+        );
+        let similar = help_sections(Context::Similar);
+        let view = similar
+            .iter()
+            .find(|s| s.scope == Scope::Similar)
+            .expect("similar section");
+        assert!(view.active);
+        assert!(
+            view.entries
+                .contains(&("Enter".to_string(), "go to that find"))
+        );
+        assert!(!help_sections(Context::List)[4].active);
     }
 
     #[test]

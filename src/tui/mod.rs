@@ -11,6 +11,7 @@
 mod app;
 pub mod keys;
 mod layout;
+pub mod similar;
 mod terminal;
 mod text;
 mod theme;
@@ -23,6 +24,7 @@ use std::time::Duration;
 use ratatui::crossterm::event::{self, Event};
 
 pub use app::{Action, App, Focus, Level, Message, Mode, update};
+pub use similar::{Differs, SimilarHit, SimilarResult, SimilarView};
 pub use theme::Theme;
 pub use view::view;
 

@@ -149,6 +149,16 @@ pub fn rounded(v: f64) -> String {
     format!("{sign}{}", thousands(v.abs().round() as u64))
 }
 
+/// A real number with at most `decimals` decimals, without trailing zeros (`0.25`, `2`).
+pub fn trimmed(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
 /// The first `n` characters of a hash (or the whole of a shorter one).
 pub fn short_hash(s: &str, n: usize) -> &str {
     match s.char_indices().nth(n) {
@@ -212,5 +222,8 @@ mod tests {
         assert_eq!(rounded(48_213.7), "48,214");
         assert_eq!(short_hash("0123456789abcdef", 12), "0123456789ab");
         assert_eq!(short_hash("ab", 12), "ab");
+        assert_eq!(trimmed(0.264_583, 4), "0.2646");
+        assert_eq!(trimmed(2.0, 4), "2");
+        assert_eq!(trimmed(0.5, 4), "0.5");
     }
 }

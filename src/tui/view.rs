@@ -10,14 +10,18 @@ use ratatui::widgets::{Block, BorderType, Cell, Clear, Paragraph, Row, Table};
 use super::app::{App, Focus, Level, Mode};
 use super::keys::{self, Context, HelpSection};
 use super::layout;
+use super::similar::{Differs, SimilarView};
 use super::text::{self, fit, truncate, width};
 use super::theme::Theme;
-use crate::catalogue::{FindDetail, FindState, FindSummary, ScanRecord, SortKey};
+use crate::catalogue::{
+    AssignmentRecord, DrawingRecord, FindDetail, FindState, FindSummary, ScanRecord, SimilarRecord,
+    SortKey,
+};
 
 /// Draw the screen.
 pub fn view(app: &App, frame: &mut Frame) {
     let area = frame.area();
-    let areas = layout::areas(area, app.message().is_some());
+    let areas = layout::areas(area, app.has_message_line());
     draw_status(app, frame, areas.status);
     if let Some(rect) = areas.message {
         draw_message(app, frame, rect);
@@ -25,6 +29,16 @@ pub fn view(app: &App, frame: &mut Frame) {
     draw_list(app, frame, areas.list);
     draw_detail(app, frame, areas.detail);
     draw_footer(app, frame, areas.footer);
+    let similar_shown = matches!(app.mode(), Mode::Similar | Mode::Help);
+    if let Some(v) = app.similar_view().filter(|_| similar_shown) {
+        let body = Rect::new(
+            area.x,
+            areas.list.y,
+            area.width,
+            areas.detail.bottom().saturating_sub(areas.list.y),
+        );
+        draw_similar(app, v, frame, body);
+    }
     if *app.mode() == Mode::Help {
         draw_help(app, frame, area);
     }
@@ -77,9 +91,22 @@ fn draw_status(app: &App, frame: &mut Frame, rect: Rect) {
     frame.render_widget(Paragraph::new(line).style(style), rect);
 }
 
+/// The running job's spinner frames.
+const SPINNER: [&str; 4] = ["◐", "◓", "◑", "◒"];
+
 fn draw_message(app: &App, frame: &mut Frame, rect: Rect) {
-    let Some(msg) = app.message() else { return };
     let theme = app.theme();
+    let Some(msg) = app.message() else {
+        if let Some((_, inv)) = app.job() {
+            let spin = SPINNER[(app.job_ticks() % SPINNER.len() as u64) as usize];
+            let body = truncate(
+                &format!(" {spin} finding finds similar to {inv}…"),
+                usize::from(rect.width),
+            );
+            frame.render_widget(Paragraph::new(body).style(theme.info_bar()), rect);
+        }
+        return;
+    };
     let (style, mark) = match msg.level {
         Level::Error => (theme.error_bar(), "✗ "),
         Level::Info => (theme.info_bar(), ""),
@@ -104,9 +131,13 @@ fn pane_block(theme: Theme, title: &str, focused: bool) -> Block<'static> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Columns {
     inventory: u16,
+    /// The object type (bowl, jar, ...).
     kind: u16,
+    /// The assigned type (classification).
+    typ: u16,
     site: u16,
     period: u16,
+    /// 0: the column is left out (narrow lists).
     triangles: u16,
     state: u16,
 }
@@ -120,42 +151,59 @@ fn grow(w: &mut u16, to: u16, spare: &mut u16) {
 
 impl Columns {
     const MARKER: u16 = 1;
-    const GAPS: u16 = 6;
+    /// Below this width the triangles column is left out.
+    const TRIANGLES_MIN_WIDTH: u16 = 56;
 
     /// Share `width` columns. The inventory number comes first (as wide as the widest shown,
-    /// `inventory_want`, up to 14 columns), then site, type and period grow in turns to a
-    /// modest width, then the state gets its full word, then the text columns grow further,
-    /// and what is left goes to the inventory number (up to 20) and the site.
+    /// `inventory_want`, up to 14 columns), then site, object, type and period grow in
+    /// turns to a modest width, then the state gets its full word, then the text columns
+    /// grow further, and what is left goes to the inventory number (up to 20) and the site.
+    /// Narrow lists leave out the triangles (the detail shows the faces).
     fn for_width(width: u16, inventory_want: u16) -> Columns {
         let want = inventory_want.clamp(5, 20);
         let mut c = Columns {
             inventory: want.min(8),
             kind: 4,
+            typ: 4,
             site: 4,
             period: 4,
-            triangles: 4,
+            triangles: if width >= Self::TRIANGLES_MIN_WIDTH {
+                4
+            } else {
+                0
+            },
             state: 4,
         };
-        let used = Self::MARKER + Self::GAPS + c.sum();
+        let used = Self::MARKER + c.gaps() + c.sum();
         let mut spare = width.saturating_sub(used);
         grow(&mut c.inventory, want.min(14), &mut spare);
-        c.round_robin([9, 7, 7], &mut spare);
+        c.round_robin([9, 7, 7, 7], &mut spare);
         if spare >= 4 {
             grow(&mut c.state, 8, &mut spare);
         }
-        c.round_robin([16, 12, 14], &mut spare);
+        c.round_robin([16, 12, 12, 14], &mut spare);
         grow(&mut c.inventory, want, &mut spare);
         c.site += spare;
         c
     }
 
-    /// Widen site, type and period in turns, one column at a time, up to `prefs`.
-    fn round_robin(&mut self, prefs: [u16; 3], spare: &mut u16) {
+    /// The gaps between the shown columns.
+    fn gaps(&self) -> u16 {
+        if self.triangles > 0 { 7 } else { 6 }
+    }
+
+    /// Widen site, object, type and period in turns, one column at a time, up to `prefs`.
+    fn round_robin(&mut self, prefs: [u16; 4], spare: &mut u16) {
         while *spare > 0 {
             let before = *spare;
-            for (w, pref) in [&mut self.site, &mut self.kind, &mut self.period]
-                .into_iter()
-                .zip(prefs)
+            for (w, pref) in [
+                &mut self.site,
+                &mut self.kind,
+                &mut self.typ,
+                &mut self.period,
+            ]
+            .into_iter()
+            .zip(prefs)
             {
                 if *spare > 0 && *w < pref {
                     *w += 1;
@@ -169,19 +217,29 @@ impl Columns {
     }
 
     fn sum(&self) -> u16 {
-        self.inventory + self.kind + self.site + self.period + self.triangles + self.state
+        self.inventory
+            + self.kind
+            + self.typ
+            + self.site
+            + self.period
+            + self.triangles
+            + self.state
     }
 
-    fn constraints(&self) -> [Constraint; 7] {
-        [
+    fn constraints(&self) -> Vec<Constraint> {
+        let mut c = vec![
             Constraint::Length(Self::MARKER),
             Constraint::Length(self.inventory),
             Constraint::Length(self.kind),
+            Constraint::Length(self.typ),
             Constraint::Length(self.site),
             Constraint::Length(self.period),
-            Constraint::Length(self.triangles),
-            Constraint::Length(self.state),
-        ]
+        ];
+        if self.triangles > 0 {
+            c.push(Constraint::Length(self.triangles));
+        }
+        c.push(Constraint::Length(self.state));
+        c
     }
 }
 
@@ -192,6 +250,7 @@ fn state_label(state: FindState, long: bool) -> &'static str {
         (FindState::Imported, false) => "imp",
         (FindState::Measured, false) => "meas",
         (FindState::Failed, false) => "FAIL",
+        (FindState::Drawing, false) => "drw",
     }
 }
 
@@ -201,6 +260,7 @@ fn state_style(theme: Theme, state: FindState) -> Style {
         FindState::Imported => theme.normal(),
         FindState::Measured => theme.good(),
         FindState::Failed => theme.error(),
+        FindState::Drawing => theme.normal(),
     }
 }
 
@@ -220,15 +280,19 @@ fn list_row<'a>(theme: Theme, r: &FindSummary, cols: &Columns) -> Row<'a> {
         state_label(r.state, cols.state >= 8),
         state_style(theme, r.state),
     ));
-    Row::new(vec![
+    let mut cells = vec![
         marker,
         cell(Some(&r.inventory_no), cols.inventory),
         cell(r.object_type.as_deref(), cols.kind),
+        cell(r.type_name.as_deref(), cols.typ),
         cell(r.site.as_deref(), cols.site),
         cell(r.period.as_deref(), cols.period),
-        triangles,
-        state,
-    ])
+    ];
+    if cols.triangles > 0 {
+        cells.push(triangles);
+    }
+    cells.push(state);
+    Row::new(cells)
 }
 
 fn header_row<'a>(app: &App, cols: &Columns) -> Row<'a> {
@@ -244,16 +308,19 @@ fn header_row<'a>(app: &App, cols: &Columns) -> Row<'a> {
         let name = if width(long) <= room { long } else { short };
         format!("{}{arrow}", truncate(name, room))
     };
-    Row::new(vec![
+    let mut cells = vec![
         String::new(),
         label("Inventory", "Inv.", SortKey::InventoryNo, cols.inventory),
-        label("Type", "Type", SortKey::ObjectType, cols.kind),
+        label("Object", "Obj.", SortKey::ObjectType, cols.kind),
+        label("Type", "Type", SortKey::TypeName, cols.typ),
         label("Site", "Site", SortKey::Site, cols.site),
         label("Period", "Per.", SortKey::Period, cols.period),
-        label("Tris", "Tri", SortKey::Triangles, cols.triangles),
-        label("State", "St.", SortKey::State, cols.state),
-    ])
-    .style(app.theme().header())
+    ];
+    if cols.triangles > 0 {
+        cells.push(label("Tris", "Tri", SortKey::Triangles, cols.triangles));
+    }
+    cells.push(label("State", "St.", SortKey::State, cols.state));
+    Row::new(cells).style(app.theme().header())
 }
 
 fn draw_list(app: &App, frame: &mut Frame, rect: Rect) {
@@ -461,6 +528,155 @@ fn scan_lines(theme: Theme, w: usize, scan: &ScanRecord, lines: &mut Vec<Line<'s
     ));
 }
 
+/// The type line: the type, "reference" or the confidence and the nearest reference, and
+/// the next best types with their distances.
+fn type_lines(theme: Theme, w: usize, a: &AssignmentRecord, lines: &mut Vec<Line<'static>>) {
+    let mut parts = vec![a.type_name.clone()];
+    if a.is_reference {
+        parts.push("reference".into());
+    } else {
+        if let Some(c) = a.confidence {
+            parts.push(format!("confidence {c:.2}"));
+        }
+        if let Some(r) = &a.reference_inventory_no {
+            parts.push(format!("nearest {r}"));
+        }
+    }
+    let next: Vec<String> = a
+        .candidates
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|c| {
+            let t = c["type"].as_str()?;
+            let d = c["distance"].as_f64()?;
+            Some(format!("{t} {d:.4}"))
+        })
+        .collect();
+    if !next.is_empty() {
+        parts.push(format!("next {}", next.join(", ")));
+    }
+    let label_w = LABEL.min(w / 2);
+    let room = w.saturating_sub(label_w).max(1);
+    let mut packed: Vec<String> = Vec::new();
+    for part in parts {
+        match packed.last_mut() {
+            Some(line) if width(line) + 3 + width(&part) <= room => {
+                line.push_str(" · ");
+                line.push_str(&part);
+            }
+            _ => packed.extend(text::wrap(&part, room)),
+        }
+    }
+    for (i, part) in packed.into_iter().enumerate() {
+        let label = if i == 0 { "Type" } else { "" };
+        lines.push(plain(theme, w, label, part));
+    }
+}
+
+/// Whether the find's profile starts at its lip (else at its top, a rimless sherd).
+fn profile_has_rim(d: &FindDetail) -> bool {
+    match d.drawings.first() {
+        Some(dr) => dr.parameters["rim"].as_bool().unwrap_or(true),
+        None => d
+            .measurements
+            .iter()
+            .any(|m| m.quantity == "rim_diameter_mm"),
+    }
+}
+
+/// The stored similar finds (by method and rank), or how to make them.
+fn similar_lines(theme: Theme, w: usize, d: &FindDetail) -> Vec<Line<'static>> {
+    let mut lines = vec![Line::default()];
+    if d.similar.is_empty() {
+        lines.push(heading(theme, w, "Similar finds"));
+        lines.push(Line::styled(
+            truncate("press s to find similar finds", w),
+            theme.dim(),
+        ));
+        return lines;
+    }
+    let rim = profile_has_rim(d);
+    let several = d.similar.iter().any(|r| r.method != d.similar[0].method);
+    let mut method: Option<&str> = None;
+    for r in &d.similar {
+        if method != Some(r.method.as_str()) {
+            if method.is_some() {
+                lines.push(Line::default());
+            }
+            method = Some(r.method.as_str());
+            let title = if several {
+                format!("Similar finds ({})", r.method)
+            } else {
+                "Similar finds".to_string()
+            };
+            lines.push(heading(theme, w, &title));
+        }
+        similar_record_lines(theme, w, r, rim, &mut lines);
+    }
+    lines
+}
+
+fn similar_record_lines(
+    theme: Theme,
+    w: usize,
+    r: &SimilarRecord,
+    rim: bool,
+    lines: &mut Vec<Line<'static>>,
+) {
+    let rank = format!("{:>2} ", r.rank);
+    let dist = format!(" {:.4}", r.distance);
+    let inv_room = w.saturating_sub(width(&rank) + width(&dist));
+    let inv = fit(&r.other_inventory_no, inv_room);
+    lines.push(Line::from(vec![
+        Span::styled(rank, theme.dim()),
+        Span::styled(inv, theme.normal()),
+        Span::styled(
+            truncate(&dist, w.saturating_sub(inv_room + 3)),
+            theme.normal(),
+        ),
+    ]));
+    if let Some(at) = r.differs_at.as_ref().and_then(Differs::from_json) {
+        for part in text::wrap(&at.text(rim), w.saturating_sub(3)) {
+            lines.push(Line::styled(format!("   {part}"), theme.dim()));
+        }
+    }
+}
+
+fn drawing_lines(theme: Theme, w: usize, dr: &DrawingRecord, lines: &mut Vec<Line<'static>>) {
+    lines.push(plain(theme, w, "File", dr.original_name.clone()));
+    lines.push(match dr.mm_per_unit {
+        Some(s) => plain(
+            theme,
+            w,
+            "Scale",
+            format!("{} mm per unit", text::trimmed(s, 4)),
+        ),
+        None => field(
+            theme,
+            w,
+            "Scale",
+            vec![("no absolute scale".into(), theme.warning())],
+        ),
+    });
+    let axis = dr.axis.replace('_', " ");
+    lines.push(if dr.axis == "assumed" {
+        field(theme, w, "Axis", vec![(axis, theme.warning())])
+    } else {
+        plain(theme, w, "Axis", axis)
+    });
+    if !dr.side.is_empty() {
+        lines.push(plain(theme, w, "Side", dr.side.clone()));
+    }
+    let imported: String = dr
+        .imported_at
+        .replacen('T', " ", 1)
+        .chars()
+        .take(16)
+        .collect();
+    lines.push(plain(theme, w, "Imported", format!("{imported} UTC")));
+}
+
 /// The detail pane's lines for a find, `w` columns wide (the view shows a scrolled slice;
 /// `update` uses the count to clamp scrolling).
 pub fn detail_lines(d: &FindDetail, w: u16, theme: Theme) -> Vec<Line<'static>> {
@@ -480,10 +696,17 @@ pub fn detail_lines(d: &FindDetail, w: u16, theme: Theme) -> Vec<Line<'static>> 
         ("Period", &m.period),
         ("Material", &m.material),
         ("Object", &m.object_type),
-        ("Type", &d.type_name),
     ] {
         if let Some(v) = value.as_deref().filter(|v| !v.trim().is_empty()) {
             lines.push(plain(theme, w, label, v));
+        }
+    }
+    match &d.assignment {
+        Some(a) => type_lines(theme, w, a, &mut lines),
+        None => {
+            if let Some(t) = d.type_name.as_deref().filter(|t| !t.trim().is_empty()) {
+                lines.push(plain(theme, w, "Type", t));
+            }
         }
     }
     for (k, v) in &m.attributes {
@@ -591,12 +814,33 @@ pub fn detail_lines(d: &FindDetail, w: u16, theme: Theme) -> Vec<Line<'static>> 
         }
     }
 
-    // measured finds show their measurements first, others their scan
+    let mut drawing_part: Vec<Line<'static>> = Vec::new();
+    if let Some(dr) = d.drawings.first() {
+        drawing_part.push(Line::default());
+        let title = if d.drawings.len() > 1 {
+            format!("Drawing (latest of {})", d.drawings.len())
+        } else {
+            "Drawing".to_string()
+        };
+        drawing_part.push(heading(theme, w, &title));
+        drawing_lines(theme, w, dr, &mut drawing_part);
+        if d.scans.is_empty() {
+            // A find from a drawing has no scan: no need to say so.
+            scan_part.clear();
+        }
+    }
+    let similar_part = similar_lines(theme, w, d);
+
+    // measured finds show their measurements first, others their scan or drawing
     if d.measurements.is_empty() {
+        lines.extend(drawing_part);
         lines.extend(scan_part);
         lines.extend(meas);
+        lines.extend(similar_part);
     } else {
         lines.extend(meas);
+        lines.extend(similar_part);
+        lines.extend(drawing_part);
         lines.extend(scan_part);
     }
     if !d.figures.is_empty() {
@@ -674,6 +918,87 @@ fn draw_detail(app: &App, frame: &mut Frame, rect: Rect) {
     let shown: Vec<Line> = lines.into_iter().skip(scroll).take(h).collect();
     frame.render_widget(block, rect);
     frame.render_widget(Paragraph::new(shown), inner);
+}
+
+/// The similar-finds view over the list and the detail: rank, inventory number, distance
+/// and where the profiles differ most; the highlighted row is the one Enter walks to.
+fn draw_similar(app: &App, v: &SimilarView, frame: &mut Frame, rect: Rect) {
+    let theme = app.theme();
+    let hits = &v.result.hits;
+    let block = Block::bordered()
+        .border_type(BorderType::Thick)
+        .border_style(theme.border_focused())
+        .title(Span::styled(
+            format!(" Similar to {} ", v.inventory_no),
+            theme.strong(),
+        ))
+        .title_bottom(Line::from(format!(" {} compared ", v.result.compared)))
+        .title_bottom(
+            Line::from(format!(
+                " {}/{} ",
+                (v.selected + 1).min(hits.len()),
+                hits.len()
+            ))
+            .right_aligned(),
+        );
+    let inner = block.inner(rect);
+    frame.render_widget(Clear, rect);
+    let inv_w = hits
+        .iter()
+        .map(|h| width(&h.inventory_no))
+        .max()
+        .unwrap_or(0)
+        .clamp(9, 20) as u16;
+    let fixed = 4 + inv_w + 8 + 3;
+    let differs_w = inner.width.saturating_sub(fixed);
+    let rows: Vec<Row> = hits
+        .iter()
+        .enumerate()
+        .map(|(i, h)| {
+            let differs = h
+                .differs
+                .map(|d| d.text(v.result.rim))
+                .unwrap_or_else(|| "—".into());
+            let row = Row::new(vec![
+                Cell::from(format!("{:>4}", i + 1)),
+                Cell::from(truncate(&h.inventory_no, usize::from(inv_w))),
+                Cell::from(format!("{:>8.4}", h.distance)),
+                Cell::from(Span::styled(
+                    truncate(&differs, usize::from(differs_w)),
+                    theme.normal(),
+                )),
+            ]);
+            if i == v.selected {
+                row.style(theme.selected())
+            } else {
+                row
+            }
+        })
+        .collect();
+    let header = Row::new(vec![
+        "Rank".to_string(),
+        truncate("Inventory", usize::from(inv_w)),
+        "Distance".to_string(),
+        truncate("Differs most at", usize::from(differs_w)),
+    ])
+    .style(theme.header());
+    // Keep the highlighted row in view on short terminals.
+    let visible = usize::from(inner.height.saturating_sub(1)).max(1);
+    let skip = (v.selected + 1).saturating_sub(visible);
+    let shown: Vec<Row> = rows.into_iter().skip(skip).collect();
+    let table = Table::new(
+        shown,
+        [
+            Constraint::Length(4),
+            Constraint::Length(inv_w),
+            Constraint::Length(8),
+            Constraint::Min(0),
+        ],
+    )
+    .header(header)
+    .column_spacing(1)
+    .block(block);
+    frame.render_widget(table, rect);
 }
 
 fn hint_spans(theme: Theme, hints: &[(&'static str, &'static str)]) -> Vec<Span<'static>> {
@@ -755,14 +1080,14 @@ fn help_column(theme: Theme, w: usize, sections: &[&HelpSection]) -> Vec<Line<'s
 
 fn draw_help(app: &App, frame: &mut Frame, area: Rect) {
     let theme = app.theme();
-    let from = match app.focus() {
-        Focus::List => Context::List,
-        Focus::Detail => Context::Detail,
-    };
-    let sections = keys::help_sections(from);
-    let (left, right): (Vec<&HelpSection>, Vec<&HelpSection>) = sections
-        .iter()
-        .partition(|s| s.scope == keys::Scope::Browse);
+    let sections = keys::help_sections(app.help_from());
+    // Browsing on the left, the line and the view that take the keyboard on the right.
+    let (left, right): (Vec<&HelpSection>, Vec<&HelpSection>) = sections.iter().partition(|s| {
+        matches!(
+            s.scope,
+            keys::Scope::Browse | keys::Scope::List | keys::Scope::Detail
+        )
+    });
     let w = area.width.min(78);
     let two_columns = w >= 70;
     let col_w = if two_columns {
@@ -816,24 +1141,26 @@ mod tests {
     #[test]
     fn columns_fit_the_width() {
         // Below the minimum (35 columns) the table squeezes the columns itself.
-        assert_eq!(
-            Columns::MARKER + Columns::GAPS + Columns::for_width(20, 12).sum(),
-            35
-        );
+        let narrow = Columns::for_width(20, 12);
+        assert_eq!(Columns::MARKER + narrow.gaps() + narrow.sum(), 35);
         for want in [0u16, 9, 12, 14, 30] {
-            for w in [35u16, 44, 60, 67, 100, 200] {
+            for w in [35u16, 44, 55, 56, 60, 67, 100, 200] {
                 let c = Columns::for_width(w, want);
-                assert_eq!(Columns::MARKER + Columns::GAPS + c.sum(), w, "{w}: {c:?}");
+                assert_eq!(Columns::MARKER + c.gaps() + c.sum(), w, "{w}: {c:?}");
+                assert_eq!(c.triangles > 0, w >= 56, "{w}: {c:?}");
+                assert_eq!(c.constraints().len(), if w >= 56 { 8 } else { 7 });
             }
         }
-        // At 80×24 (44 columns inside the list) a 12-character number is shown whole.
+        // At 80×24 (44 columns inside the list) a 12-character number is shown whole, and
+        // the assigned type has a column.
         let c = Columns::for_width(44, 12);
         assert_eq!(c.inventory, 12);
         assert_eq!(c.state, 4);
+        assert!(c.typ >= 5, "{c:?}");
         // Short numbers leave room for the others.
         let short = Columns::for_width(44, 9);
         assert_eq!(short.inventory, 9);
-        assert!(short.site >= 7, "{short:?}");
+        assert!(short.site >= 6 && short.typ >= 6, "{short:?}");
         let wide = Columns::for_width(67, 12);
         assert_eq!(wide.state, 8);
         assert!(wide.site >= 10);
