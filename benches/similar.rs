@@ -14,8 +14,8 @@
 use std::sync::OnceLock;
 
 use sherd::similar::{
-    Descriptor, DescriptorParams, DistanceParams, Linkage, ProfileShape, compare, condensed_matrix,
-    describe, linkage, nearest,
+    Descriptor, DescriptorParams, DistanceParams, Linkage, ProfileShape, condensed_matrix,
+    describe, distance, linkage, nearest,
 };
 
 fn main() {
@@ -140,7 +140,7 @@ fn cluster_10k(bencher: divan::Bencher) {
     let p = DistanceParams::default();
     bencher.bench(|| {
         let m = condensed_matrix(all.len(), 10.0, |i, j| {
-            compare(&all[i], &all[j], &p).map_or(f64::INFINITY, |c| c.distance)
+            distance(&all[i], &all[j], &p).unwrap_or(f64::INFINITY)
         });
         linkage(all.len(), m, Linkage::Ward)
             .expect("a dendrogram")

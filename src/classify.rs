@@ -590,7 +590,7 @@ pub fn cluster(
         let (x, y) = (&desc[items[a]], &desc[items[b]]);
         // The shorter profile is the query (a sherd slides along a vessel).
         let (q, o) = if x.len() <= y.len() { (x, y) } else { (y, x) };
-        similar::compare(q, o, p).map_or(f64::INFINITY, |c| c.distance)
+        similar::distance(q, o, p).unwrap_or(f64::INFINITY)
     };
     let mut m = similar::condensed_matrix(n, f64::INFINITY, dist);
     let max_finite = m

@@ -438,12 +438,27 @@ fn space_of(a: &Descriptor, b: &Descriptor, p: &DistanceParams) -> Option<(Space
 /// Compare the query `a` with `b` (None when they cannot be compared: a method's needs are
 /// not met, no common scale in [`Scale::Absolute`], or too little overlap).
 pub fn compare(a: &Descriptor, b: &Descriptor, p: &DistanceParams) -> Option<Comparison> {
+    compare_with(a, b, p, true)
+}
+
+/// The distance of [`compare`] alone (None when not comparable), without locating where the
+/// profiles differ: what ranking and clustering need.
+pub fn distance(a: &Descriptor, b: &Descriptor, p: &DistanceParams) -> Option<f64> {
+    compare_with(a, b, p, false).map(|c| c.distance)
+}
+
+fn compare_with(
+    a: &Descriptor,
+    b: &Descriptor,
+    p: &DistanceParams,
+    locate: bool,
+) -> Option<Comparison> {
     if a.params.step <= 0.0 || b.params.step <= 0.0 {
         return None;
     }
     let (space, ratio, unit_scale) = space_of(a, b, p)?;
     match p.method {
-        Method::Profile => compare_profile(a, b, p, space, ratio, unit_scale),
+        Method::Profile => compare_profile(a, b, p, space, ratio, unit_scale, locate),
         Method::Diameter => compare_diameter(a, b, p, space, ratio),
     }
 }
@@ -455,6 +470,7 @@ fn compare_profile(
     space: Space,
     ratio: f64,
     unit_scale: f64,
+    locate: bool,
 ) -> Option<Comparison> {
     let step = b.params.step;
     let use_r = a.axis_known && b.axis_known && space != Space::FittedScale;
@@ -527,7 +543,12 @@ fn compare_profile(
         Some(g) => (&g.r[..], &g.theta[..], &g.kappa[..]),
         None => (&a.r[..], &a.theta[..], &a.kappa[..]),
     };
-    let differs = differs_at(ar, at, ak, b, w, best.offset).map(|(j, term)| {
+    let differs = if !locate {
+        None
+    } else {
+        differs_at(ar, at, ak, b, w, best.offset)
+    }
+    .map(|(j, term)| {
         // Grid index j ↔ query units j·step / ratio ↔ query sample index.
         let s_units = j as f64 * step / grid_ratio;
         DiffersAt {
@@ -633,21 +654,22 @@ pub fn nearest(
     top: usize,
     skip: Option<usize>,
 ) -> Vec<(usize, Comparison)> {
-    let mut all: Vec<(usize, Comparison)> = others
+    let mut all: Vec<(usize, f64)> = others
         .par_iter()
         .enumerate()
         .filter(|(i, _)| Some(*i) != skip)
-        .filter_map(|(i, o)| compare(query, o, p).map(|c| (i, c)))
+        .filter_map(|(i, o)| distance(query, o, p).map(|d| (i, d)))
         .collect();
-    let key = |x: &(usize, Comparison)| (x.1.distance, x.0);
+    let order = |x: &(usize, f64), y: &(usize, f64)| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0));
     if top < all.len() {
-        all.select_nth_unstable_by(top, |x, y| {
-            key(x).0.total_cmp(&key(y).0).then(x.0.cmp(&y.0))
-        });
+        all.select_nth_unstable_by(top, order);
         all.truncate(top);
     }
-    all.sort_by(|x, y| key(x).0.total_cmp(&key(y).0).then(x.0.cmp(&y.0)));
-    all
+    all.sort_by(order);
+    // Only the nearest are located (where they differ).
+    all.into_iter()
+        .filter_map(|(i, _)| compare(query, &others[i], p).map(|c| (i, c)))
+        .collect()
 }
 
 /// A type's score for one find.
@@ -684,14 +706,20 @@ pub fn assign(
     skip: Option<usize>,
     candidates: usize,
 ) -> Option<Assignment> {
-    let all = nearest(query, references, p, references.len(), skip);
+    let mut all: Vec<(usize, f64)> = references
+        .par_iter()
+        .enumerate()
+        .filter(|(i, _)| Some(*i) != skip)
+        .filter_map(|(i, o)| distance(query, o, p).map(|d| (i, d)))
+        .collect();
+    all.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
     let mut per_type: Vec<TypeScore> = Vec::new();
-    for (i, c) in all {
+    for (i, d) in all {
         let t = *types.get(i)?;
         if !per_type.iter().any(|s| s.type_index == t) {
             per_type.push(TypeScore {
                 type_index: t,
-                distance: c.distance,
+                distance: d,
                 reference: i,
             });
         }

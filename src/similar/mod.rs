@@ -18,7 +18,7 @@ pub use cluster::{Dendrogram, Linkage, Merge, adjusted_rand_index, condensed_mat
 pub use descriptor::{Descriptor, DescriptorParams, Proportions, UnitKind, describe};
 pub use distance::{
     Assignment, Comparison, DiffersAt, DistanceParams, Method, Scale, Space, Term, TypeScore,
-    assign, compare, nearest,
+    assign, compare, distance, nearest,
 };
 
 /// A profile as the similarity module sees it: vessel frame (r, z), r from the axis, z up.
