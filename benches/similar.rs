@@ -55,6 +55,7 @@ fn profile(seed: u64) -> ProfileShape {
         axis_known: true,
         rim: true,
         base_complete: true,
+        drawn: false,
     }
 }
 

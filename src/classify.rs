@@ -83,6 +83,7 @@ pub fn shape_of_analysis(result: &Value) -> Option<ProfileShape> {
         axis_known: true,
         rim: result["measurements"]["rim_diameter_mm"].as_f64().is_some(),
         base_complete: complete && outer[0][0] <= 0.02 * max_r,
+        drawn: false,
         outer,
     })
 }
@@ -107,6 +108,7 @@ pub fn shape_of_drawing(d: &catalogue::DrawingRecord) -> Option<ProfileShape> {
         axis_known: d.axis != "assumed",
         rim: d.parameters["rim"].as_bool().unwrap_or(true),
         base_complete: d.profile["reaches_axis"].as_bool().unwrap_or(false),
+        drawn: true,
     })
 }
 
@@ -872,6 +874,7 @@ pub fn import_drawing(
         axis_known: axis != "assumed",
         rim: !opts.no_rim,
         base_complete: drawn.reaches_axis,
+        drawn: true,
     };
     let descriptor = similar::describe(&shape, dparams)
         .map_err(|e| ClassifyError::Invalid(format!("{}: {e}", path.display())))?;

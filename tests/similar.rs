@@ -30,6 +30,7 @@ fn shape_of(d: &DrawnProfile, axis_known: bool) -> ProfileShape {
         axis_known,
         rim: true,
         base_complete: d.reaches_axis,
+        drawn: true,
     }
 }
 

@@ -30,6 +30,10 @@
 //!    at each depth), at the same step, for the diameter distance of CeraMatch.
 //! 5. Proportion indices from the same profile ([`Proportions`]).
 //!
+//! A drawn sherd's section is split at its lowest point (and a rimless one at its top), so the
+//! outer wall may end with part of the break face; it is cut off (see `trim_break_end`).
+//! Measured profiles have their walls separated from the breaks already.
+//!
 //! A profile without a rim radius (no axis or no rim) is smoothed with σ = `smoothing` / 2 of
 //! its wall length, as if its rim radius were half of it (a typical ratio).
 //!
@@ -146,7 +150,9 @@ pub fn describe(
 ) -> Result<Descriptor, SimilarError> {
     check_params(params)?;
     let mut curve = outer_curve(shape)?;
-    if let Some(t) = wall_thickness(shape, &curve) {
+    if shape.drawn
+        && let Some(t) = wall_thickness(shape, &curve)
+    {
         if !shape.base_complete {
             trim_break_end(&mut curve, t);
         }
@@ -760,6 +766,7 @@ mod tests {
             axis_known: true,
             rim: true,
             base_complete: true,
+            drawn: false,
         }
     }
 
@@ -880,6 +887,7 @@ mod tests {
             axis_known: true,
             rim: true,
             base_complete: false,
+            drawn: true,
         };
         let d = describe(&s, &DescriptorParams::default()).unwrap();
         // 40 mm of wall = 0.8 rim radii, straight down all the way.
@@ -897,6 +905,7 @@ mod tests {
             axis_known: true,
             rim: true,
             base_complete: true,
+            drawn: false,
         };
         let d = describe(&s, &DescriptorParams::default()).unwrap();
         assert!((d.r[0] - 1.0).abs() < 1e-6, "the lip keeps its radius");

@@ -765,6 +765,7 @@ mod tests {
             axis_known: true,
             rim: true,
             base_complete: true,
+            drawn: false,
         }
     }
 

@@ -37,6 +37,9 @@ pub struct ProfileShape {
     pub rim: bool,
     /// The outer wall reaches the axis at the bottom (a complete profile).
     pub base_complete: bool,
+    /// The walls were split from a drawn closed section (a break face may end them).
+    #[serde(default)]
+    pub drawn: bool,
 }
 
 /// Errors of the similarity module.
