@@ -386,12 +386,53 @@ fn detail_json(d: &FindDetail) -> Value {
     })
 }
 
+/// A find's stored profile descriptor as JSON: the profile functions in rim radii (or wall
+/// lengths) and, when the scale is known, their arc lengths and radii in mm.
+fn descriptor_json(archive: &Archive, id: i64) -> Result<Value> {
+    let Some((stored, method, parameters, created_at)) = archive.descriptor_of(id)? else {
+        return Ok(Value::Null);
+    };
+    let d = match sherd::similar::Descriptor::from_bytes(&stored.data) {
+        Ok(d) => d,
+        Err(e) => return Ok(json!({ "method": method, "error": e.to_string() })),
+    };
+    let round = |v: f64| (v * 1e6).round() / 1e6;
+    let s_units: Vec<f64> = (0..d.len())
+        .map(|i| round(i as f64 * d.params.step))
+        .collect();
+    Ok(json!({
+        "method": method,
+        "source": stored.source,
+        "parameters": parameters,
+        "created_at": created_at,
+        "unit": d.unit_kind,
+        "unit_mm": d.unit_mm,
+        "axis_known": d.axis_known,
+        "rim": d.rim,
+        "base_complete": d.base_complete,
+        "length_units": d.length,
+        "length_mm": d.unit_mm.map(|u| d.length * u),
+        "proportions": d.proportions,
+        "s_units": s_units,
+        "s_mm": d.unit_mm.map(|u| s_units.iter().map(|s| round(s * u)).collect::<Vec<_>>()),
+        "r_units": d.r.iter().map(|v| round(f64::from(*v))).collect::<Vec<_>>(),
+        "r_mm": d.unit_mm.map(|u| d.r.iter().map(|v| round(f64::from(*v) * u)).collect::<Vec<_>>()),
+        "theta_rad": d.theta.iter().map(|v| round(f64::from(*v))).collect::<Vec<_>>(),
+        "kappa_per_unit": d.kappa.iter().map(|v| round(f64::from(*v))).collect::<Vec<_>>(),
+        "kappa_per_mm": d.unit_mm.map(|u| d.kappa.iter().map(|v| round(f64::from(*v) / u)).collect::<Vec<_>>()),
+    }))
+}
+
 fn show(archive_dir: &Path, key: &str, json: bool) -> Result<ExitCode> {
     let archive = open_archive(archive_dir)?;
     let id = archive.resolve(key)?;
     let d = archive.find_detail(id)?;
     if json {
-        print_json(&detail_json(&d))?;
+        let mut v = detail_json(&d);
+        if let Some(o) = v.as_object_mut() {
+            o.insert("profile_descriptor".into(), descriptor_json(&archive, id)?);
+        }
+        print_json(&v)?;
         return Ok(ExitCode::SUCCESS);
     }
     let m = &d.meta;

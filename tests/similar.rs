@@ -313,6 +313,15 @@ fn sample_archive_similar_classify_cluster_from_the_command_line() {
             .any(|s| s["method"] == "profile" && s["rank"] == 1)
     );
     assert!(stored[0]["parameters"]["distance"]["w_tangent"].is_number());
+    // Its descriptor: the profile functions, scale-normalised and in mm.
+    let pd = &show["profile_descriptor"];
+    assert_eq!(pd["method"], "profile-functions/1");
+    assert_eq!(pd["unit"], "rim_radius");
+    let rim_r = pd["unit_mm"].as_f64().expect("the rim radius in mm");
+    assert!((rim_r - 78.7).abs() < 1.0, "rim radius {rim_r}");
+    assert_eq!(pd["r_units"][0], 1.0);
+    let n = pd["r_mm"].as_array().map_or(0, Vec::len);
+    assert!(n > 20 && n == pd["theta_rad"].as_array().map_or(0, Vec::len));
     // A spindle whorl is not a vessel: a clear error, no panic.
     let out = run(&["--archive", a, "similar", "KBS-G16-5"], t.path());
     assert!(!out.status.success());

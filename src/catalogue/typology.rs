@@ -542,6 +542,38 @@ impl Archive {
         .map_err(err)
     }
 
+    /// A find's stored descriptor (bytes), with its source, method, parameters and time.
+    pub fn descriptor_of(
+        &self,
+        find_id: i64,
+    ) -> Result<Option<(StoredDescriptor, String, serde_json::Value, String)>> {
+        self.connection()
+            .query_row(
+                "SELECT x.find_id, f.inventory_no, x.source, x.data, x.method, x.parameters,
+                        x.created_at
+                   FROM descriptors x JOIN finds f ON f.id = x.find_id WHERE x.find_id = ?1",
+                [find_id],
+                |r| {
+                    Ok((
+                        StoredDescriptor {
+                            find_id: r.get(0)?,
+                            inventory_no: r.get(1)?,
+                            source: r.get(2)?,
+                            data: r.get(3)?,
+                        },
+                        r.get::<_, String>(4)?,
+                        parse_json(&r.get::<_, String>(5)?),
+                        r.get::<_, String>(6)?,
+                    ))
+                },
+            )
+            .optional()
+            .map_err(|source| CatalogueError::Sqlite {
+                path: self.db_path().to_path_buf(),
+                source,
+            })
+    }
+
     /// A find's stored similar-finds lists (all methods), by method and rank.
     pub fn similar_of(&self, find_id: i64) -> Result<Vec<SimilarRecord>> {
         let err = |source| CatalogueError::Sqlite {
