@@ -888,6 +888,12 @@ pub fn import_drawing(
     if !dest.exists() {
         let tmp = dir.join(format!(".{sha}.svg.tmp"));
         std::fs::write(&tmp, &bytes)
+            .and_then(|_| {
+                // Originals are read-only in the archive.
+                let mut perms = std::fs::metadata(&tmp)?.permissions();
+                perms.set_readonly(true);
+                std::fs::set_permissions(&tmp, perms)
+            })
             .and_then(|_| std::fs::rename(&tmp, &dest))
             .map_err(|source| ClassifyError::Io {
                 path: dest.clone(),

@@ -611,7 +611,11 @@ pub fn file_sha256(path: &Path) -> std::io::Result<String> {
 pub fn verify_originals(archive: &Archive) -> Result<Vec<String>, ImportError> {
     let mut st = archive
         .connection()
-        .prepare("SELECT file, sha256 FROM scans ORDER BY id")
+        .prepare(
+            "SELECT file, sha256 FROM (SELECT file, sha256, 0 AS k, id FROM scans
+                                       UNION ALL SELECT file, sha256, 1, id FROM drawings)
+              ORDER BY k, id",
+        )
         .map_err(|source| CatalogueError::Sqlite {
             path: archive.db_path().to_path_buf(),
             source,

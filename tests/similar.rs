@@ -486,6 +486,17 @@ fn drawings_import_as_reference_finds() {
         .path()
         .join(show["drawings"][0]["file"].as_str().expect("a file"));
     assert!(stored.is_file(), "the original is kept in the archive");
+    // `verify` checks drawings like scans.
+    let v = ok_json(&["--archive", a, "verify", "--json"], t.path());
+    assert_eq!(v["problems"].as_array().map(Vec::len), Some(0), "{v}");
+    let mut perms = std::fs::metadata(&stored).expect("a file").permissions();
+    #[allow(clippy::permissions_set_readonly_false)]
+    perms.set_readonly(false);
+    std::fs::set_permissions(&stored, perms).expect("writable for the test");
+    std::fs::write(&stored, "<svg xmlns=\"http://www.w3.org/2000/svg\"/>").expect("tampered");
+    let out = run(&["--archive", a, "verify"], t.path());
+    assert!(!out.status.success(), "a changed drawing is reported");
+    std::fs::write(&stored, std::fs::read(&copy_path).expect("the copy")).expect("restored");
     // A broken drawing: one clear message naming the file, nothing recorded.
     let before = ok_json(&["--archive", a, "list", "--json"], t.path())["count"].clone();
     let bad = t.path().join("broken.svg");
