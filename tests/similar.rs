@@ -129,6 +129,56 @@ fn synthetic_families_independently_drawn() {
 }
 
 #[test]
+fn clustering_recovers_the_synthetic_types() {
+    use sherd::similar::{Linkage, adjusted_rand_index, condensed_matrix, distance, linkage};
+    let fams = type_families();
+    let mut drawn: Vec<(Descriptor, usize)> = Vec::new();
+    for (f, fam) in fams.iter().enumerate() {
+        for m in 0..10u64 {
+            let seed = 5000 + 1000 * f as u64 + m;
+            let section = vessel_section(&family_member(fam, seed)).expect("a section");
+            let svg = draw_profile_svg(&section, &DrawingStyle::random(seed), seed);
+            let (_, d) = read(&svg.svg, &format!("{}-{m}.svg", fam.name));
+            drawn.push((d, f));
+        }
+    }
+    let p = DistanceParams::default();
+    let cluster = |items: &[&(Descriptor, usize)], k: usize, how: Linkage| -> f64 {
+        let m = condensed_matrix(items.len(), 10.0, |i, j| {
+            distance(&items[i].0, &items[j].0, &p).unwrap_or(f64::INFINITY)
+        });
+        let labels = linkage(items.len(), m, how)
+            .expect("a dendrogram")
+            .cut_count(k);
+        let truth: Vec<usize> = items.iter().map(|x| x.1).collect();
+        adjusted_rand_index(&labels, &truth)
+    };
+    // Three well separated types (a bowl, an urn, a beaker): recovered exactly.
+    let names = [
+        "conical_bowl_deep",
+        "biconical_urn",
+        "straight_sided_beaker",
+    ];
+    let three: Vec<&(Descriptor, usize)> = drawn
+        .iter()
+        .filter(|x| names.contains(&fams[x.1].name))
+        .collect();
+    for how in [Linkage::Ward, Linkage::Average] {
+        let ari = cluster(&three, 3, how);
+        assert!((ari - 1.0).abs() < 1e-12, "{how:?}: ARI {ari}");
+    }
+    // All 14 types, close pairs included.
+    let all: Vec<&(Descriptor, usize)> = drawn.iter().collect();
+    let ward = cluster(&all, fams.len(), Linkage::Ward);
+    let average = cluster(&all, fams.len(), Linkage::Average);
+    println!(
+        "clustering 14 synthetic types × 10 independently drawn members into 14: adjusted Rand \
+         index {ward:.3} (Ward), {average:.3} (average)"
+    );
+    assert!(ward >= 0.8, "Ward ARI {ward}");
+}
+
+#[test]
 fn terra_sigillata_references_against_distorted_copies() {
     let Some(data) = common::shared_data() else {
         return;
