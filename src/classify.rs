@@ -335,6 +335,32 @@ pub struct Classified {
     pub note: Option<String>,
 }
 
+impl Classified {
+    /// A find left without a type, and why.
+    fn without_type(find_id: i64, inventory_no: String, note: &str) -> Classified {
+        Classified {
+            find_id,
+            inventory_no,
+            type_name: None,
+            confidence: None,
+            distance: None,
+            reference: None,
+            candidates: Vec::new(),
+            is_reference: false,
+            note: Some(note.to_string()),
+        }
+    }
+}
+
+/// Next best types as stored: `[{"type": name, "distance": d}, ...]`.
+fn candidates_json(c: &[(String, f64)]) -> Value {
+    Value::from(
+        c.iter()
+            .map(|(t, d)| json!({"type": t, "distance": d}))
+            .collect::<Vec<_>>(),
+    )
+}
+
 struct References {
     /// Indices into the described finds, their type ids and names.
     idx: Vec<usize>,
@@ -425,17 +451,11 @@ pub fn classify(
         }
         let inv = archive.inventory_no_of(id)?;
         let Some(q) = described.index_of(id) else {
-            out.push(Classified {
-                find_id: id,
-                inventory_no: inv,
-                type_name: None,
-                confidence: None,
-                distance: None,
-                reference: None,
-                candidates: Vec::new(),
-                is_reference: false,
-                note: Some("no profile to compare (not measured, or not a vessel)".into()),
-            });
+            out.push(Classified::without_type(
+                id,
+                inv,
+                "no profile to compare (not measured, or not a vessel)",
+            ));
             store.push((id, None));
             continue;
         };
@@ -463,12 +483,7 @@ pub fn classify(
                         is_reference: false,
                         distance: Some(a.best.distance),
                         reference_id: Some(described.ids[refs.idx[a.best.reference]]),
-                        candidates: Value::from(
-                            cands
-                                .iter()
-                                .map(|(t, d)| json!({"type": t, "distance": d}))
-                                .collect::<Vec<_>>(),
-                        ),
+                        candidates: candidates_json(&cands),
                         method: method.clone(),
                         parameters: params.clone(),
                     }),
@@ -487,17 +502,11 @@ pub fn classify(
             }
             None => {
                 store.push((id, None));
-                out.push(Classified {
-                    find_id: id,
-                    inventory_no: inv,
-                    type_name: None,
-                    confidence: None,
-                    distance: None,
-                    reference: None,
-                    candidates: Vec::new(),
-                    is_reference: false,
-                    note: Some("not comparable with any reference".into()),
-                });
+                out.push(Classified::without_type(
+                    id,
+                    inv,
+                    "not comparable with any reference",
+                ));
             }
         }
     }
@@ -718,12 +727,7 @@ pub fn cluster(
                     is_reference: true,
                     distance: None,
                     reference_id: None,
-                    candidates: Value::from(
-                        cands
-                            .iter()
-                            .map(|(t, d)| json!({"type": t, "distance": d}))
-                            .collect::<Vec<_>>(),
-                    ),
+                    candidates: candidates_json(cands),
                     method: method.clone(),
                     parameters: params.clone(),
                 },
@@ -749,38 +753,49 @@ pub fn cluster(
 /// Make finds references of the user type `name` (created if missing).
 pub fn add_references(archive: &mut Archive, name: &str, finds: &[i64]) -> Result<()> {
     archive.transaction(|tx| -> Result<()> {
-        let origin: Option<String> = tx
-            .query_row(
-                "SELECT origin FROM types WHERE name = ?1",
-                [name.trim()],
-                |r| r.get(0),
-            )
-            .ok();
-        if origin.as_deref() == Some("cluster") {
-            return Err(ClassifyError::Invalid(format!(
-                "`{name}` is a clustering's type: rename it first (`sherd type rename`) to keep it"
-            )));
-        }
-        let tid =
-            catalogue::ensure_type(tx, name, "user", Some("reference finds"), &json!({}), None)?;
         for &f in finds {
-            catalogue::set_assignment(
-                tx,
-                f,
-                &NewAssignment {
-                    type_id: tid,
-                    confidence: None,
-                    is_reference: true,
-                    distance: None,
-                    reference_id: None,
-                    candidates: json!([]),
-                    method: "reference".into(),
-                    parameters: json!({}),
-                },
-            )?;
+            mark_reference(tx, name, f, json!({}))?;
         }
         Ok(())
     })
+}
+
+/// Make `find` a reference of the user type `name` (created if missing) inside `tx`; a
+/// clustering's type is refused (the next clustering would replace it).
+fn mark_reference(
+    tx: &rusqlite::Transaction<'_>,
+    name: &str,
+    find: i64,
+    parameters: Value,
+) -> Result<()> {
+    let name = name.trim();
+    let origin: Option<String> = tx
+        .query_row("SELECT origin FROM types WHERE name = ?1", [name], |r| {
+            r.get(0)
+        })
+        .ok();
+    if origin.as_deref() == Some("cluster") {
+        return Err(ClassifyError::Invalid(format!(
+            "`{name}` is a clustering's type: rename it first (`sherd type rename`) to keep \
+             it, or choose another type name"
+        )));
+    }
+    let tid = catalogue::ensure_type(tx, name, "user", Some("reference finds"), &json!({}), None)?;
+    catalogue::set_assignment(
+        tx,
+        find,
+        &NewAssignment {
+            type_id: tid,
+            confidence: None,
+            is_reference: true,
+            distance: None,
+            reference_id: None,
+            candidates: json!([]),
+            method: "reference".into(),
+            parameters,
+        },
+    )?;
+    Ok(())
 }
 
 /// Options of [`import_drawing`].
@@ -966,32 +981,7 @@ pub fn import_drawing(
             )?;
         }
         if let Some(t) = &type_name {
-            let origin: Option<String> = tx
-                .query_row("SELECT origin FROM types WHERE name = ?1", [t], |r| {
-                    r.get(0)
-                })
-                .ok();
-            if origin.as_deref() == Some("cluster") {
-                return Err(ClassifyError::Invalid(format!(
-                    "`{t}` is a clustering's type: choose another type name"
-                )));
-            }
-            let tid =
-                catalogue::ensure_type(tx, t, "user", Some("reference finds"), &json!({}), None)?;
-            catalogue::set_assignment(
-                tx,
-                id,
-                &NewAssignment {
-                    type_id: tid,
-                    confidence: None,
-                    is_reference: true,
-                    distance: None,
-                    reference_id: None,
-                    candidates: json!([]),
-                    method: "reference".into(),
-                    parameters: json!({"drawing": rel}),
-                },
-            )?;
+            mark_reference(tx, t, id, json!({"drawing": rel}))?;
         }
         Ok((id, created))
     })?;

@@ -389,6 +389,24 @@ pub fn delete_type(tx: &Transaction<'_>, name: &str) -> Result<()> {
 }
 
 impl Archive {
+    /// Run a query and collect its mapped rows, the errors naming the catalogue.
+    fn query_rows<T, P: rusqlite::Params>(
+        &self,
+        sql: &str,
+        args: P,
+        map: impl FnMut(&rusqlite::Row<'_>) -> rusqlite::Result<T>,
+    ) -> Result<Vec<T>> {
+        let err = |source| CatalogueError::Sqlite {
+            path: self.db_path().to_path_buf(),
+            source,
+        };
+        let mut st = self.connection().prepare(sql).map_err(err)?;
+        st.query_map(args, map)
+            .map_err(err)?
+            .collect::<std::result::Result<Vec<_>, _>>()
+            .map_err(err)
+    }
+
     /// The inventory number of a find.
     pub fn inventory_no_of(&self, find_id: i64) -> Result<String> {
         self.connection()
@@ -409,77 +427,59 @@ impl Archive {
 
     /// The drawings of a find, newest first.
     pub fn drawings_of(&self, find_id: i64) -> Result<Vec<DrawingRecord>> {
-        let err = |source| CatalogueError::Sqlite {
-            path: self.db_path().to_path_buf(),
-            source,
-        };
-        let mut st = self
-            .connection()
-            .prepare(
-                "SELECT id, file, original_name, original_path, sha256, bytes, mm_per_unit, axis,
+        self.query_rows(
+            "SELECT id, file, original_name, original_path, sha256, bytes, mm_per_unit, axis,
                         side, profile, parameters, software_version, imported_at
                    FROM drawings WHERE find_id = ?1 ORDER BY id DESC",
-            )
-            .map_err(err)?;
-        st.query_map([find_id], |r| {
-            Ok(DrawingRecord {
-                id: r.get(0)?,
-                file: r.get(1)?,
-                original_name: r.get(2)?,
-                original_path: r.get(3)?,
-                sha256: r.get(4)?,
-                bytes: r.get::<_, i64>(5)?.max(0) as u64,
-                mm_per_unit: r.get(6)?,
-                axis: r.get(7)?,
-                side: r.get(8)?,
-                profile: parse_json(&r.get::<_, String>(9)?),
-                parameters: parse_json(&r.get::<_, String>(10)?),
-                software_version: r.get(11)?,
-                imported_at: r.get(12)?,
-            })
-        })
-        .map_err(err)?
-        .collect::<std::result::Result<Vec<_>, _>>()
-        .map_err(err)
+            [find_id],
+            |r| {
+                Ok(DrawingRecord {
+                    id: r.get(0)?,
+                    file: r.get(1)?,
+                    original_name: r.get(2)?,
+                    original_path: r.get(3)?,
+                    sha256: r.get(4)?,
+                    bytes: r.get::<_, i64>(5)?.max(0) as u64,
+                    mm_per_unit: r.get(6)?,
+                    axis: r.get(7)?,
+                    side: r.get(8)?,
+                    profile: parse_json(&r.get::<_, String>(9)?),
+                    parameters: parse_json(&r.get::<_, String>(10)?),
+                    software_version: r.get(11)?,
+                    imported_at: r.get(12)?,
+                })
+            },
+        )
     }
 
     /// For every find: what its descriptor should be made from (its measurement, else its
     /// newest drawing) and what is stored, in id order.
     pub fn descriptor_states(&self) -> Result<Vec<DescriptorState>> {
-        let err = |source| CatalogueError::Sqlite {
-            path: self.db_path().to_path_buf(),
-            source,
-        };
-        let mut st = self
-            .connection()
-            .prepare(
-                "SELECT f.id, f.inventory_no,
+        self.query_rows(
+            "SELECT f.id, f.inventory_no,
                         (SELECT a.id FROM analyses a WHERE a.find_id = f.id AND a.kind = 'measure'),
                         (SELECT max(d.id) FROM drawings d WHERE d.find_id = f.id),
                         x.source, x.source_id, x.method, x.parameters
                    FROM finds f LEFT JOIN descriptors x ON x.find_id = f.id
                   ORDER BY f.id",
-            )
-            .map_err(err)?;
-        st.query_map([], |r| {
-            let analysis: Option<i64> = r.get(2)?;
-            let drawing: Option<i64> = r.get(3)?;
-            let source: Option<String> = r.get(4)?;
-            Ok(DescriptorState {
-                find_id: r.get(0)?,
-                inventory_no: r.get(1)?,
-                wanted: analysis
-                    .map(|a| ("measure", a))
-                    .or(drawing.map(|d| ("drawing", d))),
-                stored: match source {
-                    Some(s) => Some((s, r.get(5)?, r.get(6)?, r.get(7)?)),
-                    None => None,
-                },
-            })
-        })
-        .map_err(err)?
-        .collect::<std::result::Result<Vec<_>, _>>()
-        .map_err(err)
+            [],
+            |r| {
+                let analysis: Option<i64> = r.get(2)?;
+                let drawing: Option<i64> = r.get(3)?;
+                let source: Option<String> = r.get(4)?;
+                Ok(DescriptorState {
+                    find_id: r.get(0)?,
+                    inventory_no: r.get(1)?,
+                    wanted: analysis
+                        .map(|a| ("measure", a))
+                        .or(drawing.map(|d| ("drawing", d))),
+                    stored: match source {
+                        Some(s) => Some((s, r.get(5)?, r.get(6)?, r.get(7)?)),
+                        None => None,
+                    },
+                })
+            },
+        )
     }
 
     /// An analysis's result JSON and its input sha256.
@@ -517,29 +517,20 @@ impl Archive {
 
     /// Every stored descriptor with `method`, in find id order.
     pub fn descriptors(&self, method: &str) -> Result<Vec<StoredDescriptor>> {
-        let err = |source| CatalogueError::Sqlite {
-            path: self.db_path().to_path_buf(),
-            source,
-        };
-        let mut st = self
-            .connection()
-            .prepare(
-                "SELECT x.find_id, f.inventory_no, x.source, x.data
+        self.query_rows(
+            "SELECT x.find_id, f.inventory_no, x.source, x.data
                    FROM descriptors x JOIN finds f ON f.id = x.find_id
                   WHERE x.method = ?1 ORDER BY x.find_id",
-            )
-            .map_err(err)?;
-        st.query_map([method], |r| {
-            Ok(StoredDescriptor {
-                find_id: r.get(0)?,
-                inventory_no: r.get(1)?,
-                source: r.get(2)?,
-                data: r.get(3)?,
-            })
-        })
-        .map_err(err)?
-        .collect::<std::result::Result<Vec<_>, _>>()
-        .map_err(err)
+            [method],
+            |r| {
+                Ok(StoredDescriptor {
+                    find_id: r.get(0)?,
+                    inventory_no: r.get(1)?,
+                    source: r.get(2)?,
+                    data: r.get(3)?,
+                })
+            },
+        )
     }
 
     /// A find's stored descriptor (bytes), with its source, method, parameters and time.
@@ -576,114 +567,97 @@ impl Archive {
 
     /// A find's stored similar-finds lists (all methods), by method and rank.
     pub fn similar_of(&self, find_id: i64) -> Result<Vec<SimilarRecord>> {
-        let err = |source| CatalogueError::Sqlite {
-            path: self.db_path().to_path_buf(),
-            source,
-        };
-        let mut st = self
-            .connection()
-            .prepare(
-                "SELECT s.rank, s.other_id, f.inventory_no, s.distance, s.space, s.differs_at,
+        self.query_rows(
+            "SELECT s.rank, s.other_id, f.inventory_no, s.distance, s.space, s.differs_at,
                         s.method, s.parameters, s.software_version, s.created_at
                    FROM similar_finds s JOIN finds f ON f.id = s.other_id
                   WHERE s.find_id = ?1 ORDER BY s.method, s.rank",
-            )
-            .map_err(err)?;
-        st.query_map([find_id], |r| {
-            Ok(SimilarRecord {
-                rank: r.get::<_, i64>(0)?.max(0) as u32,
-                other_id: r.get(1)?,
-                other_inventory_no: r.get(2)?,
-                distance: r.get(3)?,
-                space: r.get(4)?,
-                differs_at: r.get::<_, Option<String>>(5)?.map(|s| parse_json(&s)),
-                method: r.get(6)?,
-                parameters: parse_json(&r.get::<_, String>(7)?),
-                software_version: r.get(8)?,
-                created_at: r.get(9)?,
-            })
-        })
-        .map_err(err)?
-        .collect::<std::result::Result<Vec<_>, _>>()
-        .map_err(err)
+            [find_id],
+            |r| {
+                Ok(SimilarRecord {
+                    rank: r.get::<_, i64>(0)?.max(0) as u32,
+                    other_id: r.get(1)?,
+                    other_inventory_no: r.get(2)?,
+                    distance: r.get(3)?,
+                    space: r.get(4)?,
+                    differs_at: r.get::<_, Option<String>>(5)?.map(|s| parse_json(&s)),
+                    method: r.get(6)?,
+                    parameters: parse_json(&r.get::<_, String>(7)?),
+                    software_version: r.get(8)?,
+                    created_at: r.get(9)?,
+                })
+            },
+        )
     }
 
     /// The types with their counts of references and members, by name.
     pub fn types(&self) -> Result<Vec<TypeRecord>> {
-        let err = |source| CatalogueError::Sqlite {
-            path: self.db_path().to_path_buf(),
-            source,
-        };
-        let mut st = self
-            .connection()
-            .prepare(
-                "SELECT t.id, t.name, t.description, t.origin, t.method, t.parameters,
+        self.query_rows(
+            "SELECT t.id, t.name, t.description, t.origin, t.method, t.parameters,
                         t.created_at,
                         (SELECT count(*) FROM type_assignments a
                           WHERE a.type_id = t.id AND a.is_reference = 1),
                         (SELECT count(*) FROM type_assignments a WHERE a.type_id = t.id)
                    FROM types t ORDER BY t.name",
-            )
-            .map_err(err)?;
-        st.query_map([], |r| {
-            Ok(TypeRecord {
-                id: r.get(0)?,
-                name: r.get(1)?,
-                description: r.get(2)?,
-                origin: r.get(3)?,
-                method: r.get(4)?,
-                parameters: parse_json(&r.get::<_, String>(5)?),
-                created_at: r.get(6)?,
-                references: r.get::<_, i64>(7)?.max(0) as u64,
-                members: r.get::<_, i64>(8)?.max(0) as u64,
-            })
-        })
-        .map_err(err)?
-        .collect::<std::result::Result<Vec<_>, _>>()
-        .map_err(err)
+            [],
+            |r| {
+                Ok(TypeRecord {
+                    id: r.get(0)?,
+                    name: r.get(1)?,
+                    description: r.get(2)?,
+                    origin: r.get(3)?,
+                    method: r.get(4)?,
+                    parameters: parse_json(&r.get::<_, String>(5)?),
+                    created_at: r.get(6)?,
+                    references: r.get::<_, i64>(7)?.max(0) as u64,
+                    members: r.get::<_, i64>(8)?.max(0) as u64,
+                })
+            },
+        )
     }
 
     /// Assignments, all or of the given finds (references and classified), by inventory
     /// number order of the finds.
     pub fn assignments(&self, find_ids: Option<&[i64]>) -> Result<Vec<AssignmentRecord>> {
-        let err = |source| CatalogueError::Sqlite {
-            path: self.db_path().to_path_buf(),
-            source,
+        // One find (the detail view) is looked up by its id; more are filtered after one scan.
+        let one = match find_ids {
+            Some([id]) => Some(*id),
+            _ => None,
         };
-        let mut st = self
-            .connection()
-            .prepare(
-                "SELECT a.find_id, f.inventory_no, a.type_id, t.name, a.confidence,
-                        a.is_reference, a.distance, r.inventory_no, a.candidates, a.method,
-                        a.parameters, a.software_version, a.created_at
-                   FROM type_assignments a
-                   JOIN finds f ON f.id = a.find_id
-                   JOIN types t ON t.id = a.type_id
-                   LEFT JOIN finds r ON r.id = a.reference_id
-                  ORDER BY f.inventory_sort, f.inventory_no",
-            )
-            .map_err(err)?;
-        let all = st
-            .query_map([], |r| {
-                Ok(AssignmentRecord {
-                    find_id: r.get(0)?,
-                    inventory_no: r.get(1)?,
-                    type_id: r.get(2)?,
-                    type_name: r.get(3)?,
-                    confidence: r.get(4)?,
-                    is_reference: r.get::<_, i64>(5)? != 0,
-                    distance: r.get(6)?,
-                    reference_inventory_no: r.get(7)?,
-                    candidates: parse_json(&r.get::<_, String>(8)?),
-                    method: r.get(9)?,
-                    parameters: parse_json(&r.get::<_, String>(10)?),
-                    software_version: r.get(11)?,
-                    created_at: r.get(12)?,
-                })
+        let sql = format!(
+            "SELECT a.find_id, f.inventory_no, a.type_id, t.name, a.confidence,
+                    a.is_reference, a.distance, r.inventory_no, a.candidates, a.method,
+                    a.parameters, a.software_version, a.created_at
+               FROM type_assignments a
+               JOIN finds f ON f.id = a.find_id
+               JOIN types t ON t.id = a.type_id
+               LEFT JOIN finds r ON r.id = a.reference_id
+              {}
+              ORDER BY f.inventory_sort, f.inventory_no",
+            if one.is_some() {
+                "WHERE a.find_id = ?1"
+            } else {
+                ""
+            }
+        );
+        let args: Vec<i64> = one.into_iter().collect();
+        let all = self.query_rows(&sql, rusqlite::params_from_iter(args), |r| {
+            Ok(AssignmentRecord {
+                find_id: r.get(0)?,
+                inventory_no: r.get(1)?,
+                type_id: r.get(2)?,
+                type_name: r.get(3)?,
+                confidence: r.get(4)?,
+                is_reference: r.get::<_, i64>(5)? != 0,
+                distance: r.get(6)?,
+                reference_inventory_no: r.get(7)?,
+                candidates: parse_json(&r.get::<_, String>(8)?),
+                method: r.get(9)?,
+                parameters: parse_json(&r.get::<_, String>(10)?),
+                software_version: r.get(11)?,
+                created_at: r.get(12)?,
             })
-            .map_err(err)?
-            .collect::<std::result::Result<Vec<_>, _>>()
-            .map_err(err)?;
+        })?;
         Ok(match find_ids {
             None => all,
             Some(ids) => all

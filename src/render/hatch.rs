@@ -217,7 +217,7 @@ pub struct VectorDrawing {
 }
 
 /// A number for SVG text: at most `decimals` decimals, trailing zeros dropped, no `-0`.
-fn num(v: f64, decimals: usize) -> String {
+pub(crate) fn num(v: f64, decimals: usize) -> String {
     let mut s = format!("{v:.decimals$}");
     if s.contains('.') {
         while s.ends_with('0') {

@@ -1175,19 +1175,7 @@ fn simplify_ring(pts: &[DVec2], anchors: &[usize], tol: f64) -> Vec<usize> {
 
 /// A number for SVG: fixed decimals, trailing zeros and "-0" removed.
 fn num(x: f64, dec: usize) -> String {
-    let mut s = format!("{x:.dec$}");
-    if s.contains('.') {
-        while s.ends_with('0') {
-            s.pop();
-        }
-        if s.ends_with('.') {
-            s.pop();
-        }
-    }
-    if s == "-0" {
-        s = "0".into();
-    }
-    s
+    crate::render::hatch::num(x, dec)
 }
 
 fn round_to(x: f64, dec: usize) -> f64 {
